@@ -21,6 +21,7 @@ __all__ = [
     "ContactModel",
     "LtdRun",
     "Track",
+    "TwinKernel",
     "Wagon",
     "WagonRun",
     "__version__",
@@ -165,6 +166,8 @@ class LtdRun:
     def brake_force(self) -> npt.NDArray[np.float64] | None: ...
     @property
     def stop_reason(self) -> str: ...
+    @property
+    def positions_monotone(self) -> bool: ...
     @property
     def n_steps(self) -> int: ...
     @property
@@ -399,3 +402,65 @@ def post_lowpass(
 ) -> npt.NDArray[np.float64]: ...
 def post_en14363_settings() -> dict[str, Any]: ...
 def post_percentiles(x: npt.NDArray[np.float64], q: list[float]) -> npt.NDArray[np.float64]: ...
+
+# ---------------------------------------------------------------- twin (twin.rs)
+#
+# A fitted LS-SVM / SVR surrogate evaluated in one call per LTD run (surrogate_core), used by
+# railtwin.twin.DigitalTwin.
+
+@final
+class TwinKernel:
+    def __new__(
+        cls,
+        *,
+        transform: str,
+        raw_min: npt.NDArray[np.float64],
+        raw_max: npt.NDArray[np.float64],
+        feature_mean: npt.NDArray[np.float64],
+        feature_scale: npt.NDArray[np.float64],
+        output_mean: npt.NDArray[np.float64],
+        output_scale: npt.NDArray[np.float64],
+        train: npt.NDArray[np.float64],
+        sigma: list[float],
+        support: list[list[int]],
+        dual_coef: list[list[float]],
+        intercept: list[float],
+        residual_std: list[float],
+        cutoff_hz: float,
+        order: int,
+        sliding_window_m: float,
+        grid_step_m: float,
+        settle_s: float,
+        percentiles: tuple[float, float],
+        physics_columns: tuple[int, int, int] | None = None,
+        gravity_mps2: float = ...,
+        contact_point_distance_m: float = ...,
+    ) -> TwinKernel: ...
+    @property
+    def n_inputs(self) -> int: ...
+    @property
+    def n_outputs(self) -> int: ...
+    @property
+    def n_widths(self) -> int: ...
+    def predict(
+        self, x: npt.NDArray[np.float64]
+    ) -> tuple[
+        npt.NDArray[np.float64],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.bool_],
+        npt.NDArray[np.float64],
+    ]: ...
+    def assess(
+        self,
+        time: npt.NDArray[np.float64],
+        position: npt.NDArray[np.float64],
+        coupler_force: npt.NDArray[np.float64],
+        *,
+        window: tuple[float, float],
+        curve: tuple[float, float],
+        curve_row: tuple[float, ...],
+        limits: npt.NDArray[np.float64] | list[float],
+        distance_threshold: float,
+        sample_rate_hz: float | None = None,
+        check: bool = True,
+    ) -> tuple[Any, ...]: ...

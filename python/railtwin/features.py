@@ -264,6 +264,13 @@ _ENGINES = ("auto", "rust", "numpy")
 _NATIVE: list = []  # [post_wagon_features or None], looked up once
 
 
+def record_verified(ltd_result) -> bool:
+    """Whether ``ltd_result`` is an unchanged record that the LTD core verified while recording
+    it (:attr:`railtwin.ltd.LtdResult.record_verified`): the feature kernel then skips its own
+    check of the whole record, which right after a run costs about 0.5 % of the run."""
+    return bool(getattr(ltd_result, "record_verified", False))
+
+
 def _native():
     """The compiled kernel ``railtwin._core.post_wagon_features``, or None without it."""
     if not _NATIVE:
@@ -343,6 +350,7 @@ def kernel_features(ltd_result, track, window: Window, settings: dict, kernel=No
         window_end=window.end_m,
         curve_start=curve["_start_m"],
         curve_length=curve["curve_length_m"],
+        check=not record_verified(ltd_result),
         **settings,
     )
     n_w = ltd_side.shape[0]

@@ -128,6 +128,25 @@ class LtdResult:
     k_velo: float
     wall_time: float
     options: dict[str, Any] = field(default_factory=dict)
+    #: The (time, position, coupler_force) arrays the LTD core verified while recording them
+    #: (positions finite and never decreasing); set by :func:`simulate` only, not copied by
+    #: ``dataclasses.replace``.
+    _verified: tuple[Any, ...] | None = field(default=None, init=False, repr=False, compare=False)
+
+    @property
+    def record_verified(self) -> bool:
+        """True when this result still holds, unchanged, the record the LTD core verified while
+        recording it: the same read-only time, position and coupler-force arrays. The feature
+        kernel then skips its own pass over the record (a run's own output needs no second
+        check; a record built or edited by other means is checked in full)."""
+        v = self._verified
+        return (
+            v is not None
+            and v[0] is self.time
+            and v[1] is self.position
+            and v[2] is self.coupler_force
+            and not any(a.flags.writeable for a in v)
+        )
 
     @property
     def n_vehicles(self) -> int:
@@ -314,7 +333,9 @@ def simulate(
         "brake_schedule": None if brake_schedule is None else list(brake_schedule),
         "electric_brake": float(electric_brake),
     }
-    return LtdResult(
+    for arr in (raw.time, raw.position, raw.coupler_force):
+        arr.flags.writeable = False  # the record the core verified stays as it was
+    result = LtdResult(
         time=raw.time,
         position=raw.position,
         speed=raw.speed,
@@ -338,6 +359,9 @@ def simulate(
         wall_time=float(raw.wall_time),
         options=options,
     )
+    if raw.positions_monotone:
+        object.__setattr__(result, "_verified", (raw.time, raw.position, raw.coupler_force))
+    return result
 
 
 def _parse_brake_schedule(

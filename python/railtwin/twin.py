@@ -17,6 +17,7 @@ std s is taken as normal, so P(|y| > limit) = Phi((mu - limit) / s) + Phi((-limi
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from functools import cached_property
@@ -210,6 +211,15 @@ class DigitalTwin:
                     )
         self.last_timings: dict[str, float] = {}
         self._limits_cache: dict[tuple[float, float], np.ndarray] = {}
+        self._geometry_of: tuple[Any, _Geometry] | None = None
+        self._kernel = _native_kernel(surrogate, self.spec) if self._identity_order else None
+
+    @property
+    def engine(self) -> str:
+        """ "native" (the LS-SVM and SVR: features, prediction and verdict in one compiled call,
+        :class:`railtwin._core.TwinKernel`) or "python" (the kernel features, then the numpy
+        predictor: the GP, whose std needs BLAS-sized products, and LS-SVM-ARD)."""
+        return "python" if self._kernel is None else "native"
 
     @classmethod
     def load(cls, models: str | Path, **kwargs: Any) -> DigitalTwin:
@@ -315,6 +325,8 @@ class DigitalTwin:
         the twin runs after every LTD run, so its cost counts (``last_timings``).
         """
         track = _track_of_run(ltd_result, track)
+        if self._kernel is not None:
+            return self._assess_native(self._kernel, ltd_result, track, axle_load_n)
         t0 = time.perf_counter()
         feats = feature_matrix(ltd_result, track, self.spec)
         x = feats if self._identity_order else feats[:, self._order]
@@ -328,11 +340,8 @@ class DigitalTwin:
             pred, std = np.asarray(pred, dtype=float), np.asarray(std, dtype=float)
             outside, dist, far = self._flags(x)
         t2 = time.perf_counter()
-        if axle_load_n is None:
-            masses = np.asarray(ltd_result.consist.masses, dtype=float)[1:]
-            axle_load_n = float(masses.mean() * GRAVITY_MPS2 / 4.0)
         radius = float(feats[0, 0]) if len(feats) else float("nan")  # FEATURE_COLUMNS[0]
-        lim = self._limits(float(axle_load_n), radius)
+        lim = self._limits(_axle_load(ltd_result, axle_load_n), radius)
         util = np.abs(pred) / lim
         out = Assessment(
             vehicles=np.arange(1, len(x) + 1),
@@ -359,6 +368,138 @@ class DigitalTwin:
             "total_s": t3 - t0,
         }
         return out
+
+    def _geometry(self, track: Any) -> _Geometry:
+        """The window and curve of ``track`` (kept for the last track: a twin follows the
+        LTD runs of one line; tracks are immutable)."""
+        kept = self._geometry_of
+        if kept is not None and kept[0] is track:
+            return kept[1]
+        from railtwin.features import _full_curve
+
+        win = self.spec.window(track)
+        curve = _full_curve(track)
+        geom = _Geometry(
+            window=(win.start_m, win.end_m),
+            curve=(curve["_start_m"], curve["curve_length_m"]),
+            curve_row=tuple(float(curve[c]) for c in FEATURE_COLUMNS[:4]),
+            window_end_m=win.end_m,
+        )
+        self._geometry_of = (track, geom)
+        return geom
+
+    def _assess_native(
+        self, kernel: Any, ltd_result: Any, track: Any, axle_load_n: float | None
+    ) -> Assessment:
+        """:meth:`assess` in one compiled call (:class:`railtwin._core.TwinKernel`)."""
+        from railtwin.features import _check_not_stalled, _ltd_arrays, record_verified
+
+        t0 = time.perf_counter()
+        geom = self._geometry(track)
+        time_s, position, force = _ltd_arrays(ltd_result)
+        if getattr(ltd_result, "stop_reason", None) == "stalled":
+            _check_not_stalled(ltd_result, position, time_s, self.spec.window(track))
+        lim = self._limits(_axle_load(ltd_result, axle_load_n), geom.curve_row[0])
+        spacing = float(self.surrogate.nn_distance_["p50"])
+        x, pred, std, util, p_exc, exceeded, outside, dist, far = kernel.assess(
+            time_s,
+            position,
+            force,
+            window=geom.window,
+            curve=geom.curve,
+            curve_row=geom.curve_row,
+            limits=lim,
+            distance_threshold=self.distance_factor * spacing,
+            check=not record_verified(ltd_result),
+        )
+        out = Assessment(
+            vehicles=np.arange(1, len(x) + 1),
+            input_names=self.input_names,
+            output_names=self.output_names,
+            features=x,
+            prediction=pred,
+            std=std,
+            limits=lim,
+            utilisation=util,
+            p_exceed=p_exc,
+            exceeded=exceeded,
+            in_range=~outside,
+            training_distance=dist,
+            extrapolated=far,
+            std_kind=self.std_kind,
+            feature_spec=self.spec,
+        )
+        total = time.perf_counter() - t0
+        self.last_timings = {
+            "features_s": math.nan,
+            "predict_s": math.nan,
+            "limits_s": math.nan,
+            "total_s": total,
+        }
+        return out
+
+
+@dataclass(frozen=True)
+class _Geometry:
+    """What the twin needs of a track: the assessment window and the full curve (m), and the
+    curve's four surrogate inputs (FEATURE_COLUMNS[:4])."""
+
+    window: tuple[float, float]
+    curve: tuple[float, float]
+    curve_row: tuple[float, ...]
+    window_end_m: float
+
+
+def _axle_load(ltd_result: Any, axle_load_n: float | None) -> float:
+    """The given axle load, or the consist's mean wagon weight per axle (4 axles), N."""
+    if axle_load_n is not None:
+        return float(axle_load_n)
+    masses = np.asarray(ltd_result.consist.masses, dtype=float)[1:]
+    return float(masses.mean() * GRAVITY_MPS2 / 4.0)
+
+
+def _native_kernel(surrogate: Any, spec: FeatureSpec) -> Any:
+    """The compiled :class:`railtwin._core.TwinKernel` of an LS-SVM or SVR surrogate served
+    with ``spec``, or None (another method, or a build without it)."""
+    try:
+        from railtwin._core import TwinKernel
+    except ImportError:
+        return None
+    if getattr(surrogate, "method", None) not in ("lssvm", "svr"):
+        return None
+    models = surrogate.models_
+    names = list(surrogate.input_names_)
+    transform = str(surrogate.inputs)
+    physics = None
+    if transform == "physics":
+        physics = (
+            names.index("radius_m"),
+            names.index("superelevation_m"),
+            names.index("mean_speed_mps"),
+        )
+    settings = spec.kernel_settings()
+    return TwinKernel(
+        transform=transform,
+        raw_min=np.asarray(surrogate.input_min_, dtype=float),
+        raw_max=np.asarray(surrogate.input_max_, dtype=float),
+        feature_mean=np.asarray(surrogate.input_mean_, dtype=float),
+        feature_scale=np.asarray(surrogate.input_scale_, dtype=float),
+        output_mean=np.asarray(surrogate.output_mean_, dtype=float),
+        output_scale=np.asarray(surrogate.output_scale_, dtype=float),
+        train=np.ascontiguousarray(surrogate.X_train_scaled_, dtype=float),
+        sigma=[float(mo.sigma) for mo in models],
+        support=[np.asarray(mo.support, dtype=np.int64).tolist() for mo in models],
+        dual_coef=[np.asarray(mo.dual_coef, dtype=float).tolist() for mo in models],
+        intercept=[float(mo.intercept) for mo in models],
+        residual_std=[float(mo.residual_std) for mo in models],
+        cutoff_hz=settings["cutoff_hz"],
+        order=settings["order"],
+        sliding_window_m=settings["sliding_window_m"],
+        grid_step_m=settings["grid_step_m"],
+        settle_s=settings["settle_s"],
+        percentiles=settings["percentiles"],
+        physics_columns=physics,
+    )
 
 
 def _track_of_run(ltd_result: Any, track: Any) -> Any:

@@ -129,6 +129,11 @@ pub struct LtdOutput {
     pub stats: Stats,
     /// Why the run ended.
     pub stop_reason: StopReason,
+    /// Every recorded position is finite and no vehicle's position ever decreases from one
+    /// sample to the next: what `post::check_ltd_record` would verify, found while recording
+    /// (the forces are finite by construction, the speeds and deflections are bounded). A
+    /// caller that hands the record on unchanged may skip that check.
+    pub positions_monotone: bool,
 }
 
 impl LtdOutput {
@@ -169,6 +174,13 @@ pub fn steady_state(sys: &TrainSystem, v0_mps: f64, rear_m: f64) -> Vec<f64> {
     }
     y[2 * n] = y[0] + total / sys.gains.k_pos_n_per_m;
     y
+}
+
+/// `a` is behind `b`, or either is NaN (for the record's certificate: both must fail it).
+#[inline(always)]
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
+fn behind_or_nan(a: f64, b: f64) -> bool {
+    !(a >= b)
 }
 
 /// Cubic Hermite interpolation of the state between `(t0, y0, f0)` and `(t1, y1, f1)`.
@@ -293,6 +305,7 @@ pub fn simulate(
         brake_force_n: vec![],
         stats: Stats::default(),
         stop_reason: StopReason::TrackEnd,
+        positions_monotone: true,
     };
     let reserve = |out: &mut LtdOutput, k: usize| -> Result<()> {
         try_reserve(&mut out.time_s, k, "the output time")?;
@@ -344,7 +357,19 @@ pub fn simulate(
             reserve(out, len.max(64))?;
         }
         out.time_s.push(t);
-        out.position_m.extend_from_slice(&ys[..n]);
+        // finite and not behind the previous sample;
+        // branch-free over the row, so it costs a few instructions per sample
+        let row = &ys[..n];
+        let prev = if len > 0 {
+            &out.position_m[(len - 1) * n..len * n]
+        } else {
+            row
+        };
+        let bad = row.iter().zip(prev).fold(false, |acc, (&a, &b)| {
+            acc | behind_or_nan(a, b) | !a.is_finite()
+        });
+        out.positions_monotone &= !bad;
+        out.position_m.extend_from_slice(row);
         out.speed_mps.extend_from_slice(&ys[n..2 * n]);
         for i in 0..nc {
             let (d, dd) = sys.coupler_state(ys, i);

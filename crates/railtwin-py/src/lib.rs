@@ -7,6 +7,7 @@ mod error;
 mod ltd;
 mod post;
 mod track;
+mod twin;
 mod wagon;
 
 use pyo3::prelude::*;
@@ -31,5 +32,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     contact::register(m)?;
     wagon::register(m)?;
     post::register(m)?;
+    twin::register(m)?;
     Ok(())
 }

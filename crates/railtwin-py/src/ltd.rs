@@ -547,6 +547,7 @@ pub fn ltd_simulate<'py>(
             brake_cylinder_pressure,
             brake_force,
             stop_reason: out.stop_reason.as_str().to_string(),
+            positions_monotone: out.positions_monotone,
             n_steps: out.stats.steps,
             n_rejected: out.stats.rejected,
             n_rhs_evals: out.stats.rhs_evals,
@@ -586,6 +587,8 @@ pub struct PyLtdRun {
     brake_force: Option<Py<PyAny>>,
     /// Why the run ended ("end_of_track", "after_curve", "stalled", "stopped", ...).
     stop_reason: String,
+    /// Every recorded position finite and no vehicle moving back (checked while recording).
+    positions_monotone: bool,
     /// Accepted steps.
     n_steps: u64,
     /// Rejected steps (adaptive integrators).

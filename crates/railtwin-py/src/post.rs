@@ -43,6 +43,50 @@ fn slice1<'a>(a: &'a PyReadonlyArray1<'_, f64>) -> Cow<'a, [f64]> {
     }
 }
 
+/// The kernel's rows for an LTD record, with the GIL released: shapes and `settle_s` checked,
+/// the record checked unless `check` is false, the sample rate found unless given, then
+/// `ltd_core::post::wagon_features_in` with this thread's buffers. Shared by
+/// `post_wagon_features` and the twin's one-call assessment (`twin.rs`).
+pub(crate) fn kernel_rows(
+    py: Python<'_>,
+    t: &[f64],
+    pv: &ArrayView2<'_, f64>,
+    fv: &ArrayView2<'_, f64>,
+    set: &FeatureSettings,
+    sample_rate_hz: Option<f64>,
+    check: bool,
+) -> PyResult<Vec<[f64; 5]>> {
+    let ((n_t, n_v), (f_t, f_c)) = (pv.dim(), fv.dim());
+    if t.len() != n_t || f_t != n_t || n_v < 2 || f_c + 1 != n_v {
+        return Err(invalid_input(format!(
+            "LTD result: time ({n_t},), position ({n_t}, n_v) with n_v >= 2 and coupler_force \
+             ({n_t}, n_v - 1) expected, got ({},), ({n_t}, {n_v}) and ({f_t}, {f_c})",
+            t.len()
+        )));
+    }
+    if !(set.settle_s.is_finite() && set.settle_s >= 0.0) {
+        return Err(invalid_input(format!(
+            "settle_s must be >= 0, got {}",
+            set.settle_s
+        )));
+    }
+    let (pd, pl) = flat(pv);
+    let (fd, fl) = flat(fv);
+    py.detach(|| -> Result<Vec<[f64; 5]>, PostError> {
+        let p = Record::new(&pd, n_t, n_v, pl)?;
+        let f = Record::new(&fd, n_t, n_v - 1, fl)?;
+        if check {
+            post::check_ltd_record(t, &p, &f)?;
+        }
+        let fs = match sample_rate_hz {
+            Some(fs) => fs,
+            None => post::sample_rate_hz(t)?,
+        };
+        WORKSPACE.with(|ws| post::wagon_features_in(&mut ws.borrow_mut(), t, &p, &f, fs, set))
+    })
+    .map_err(post_error)
+}
+
 /// The five LTD-side features of every wagon (rows: vehicles 1..n_v; columns
 /// `ltd_core::post::WAGON_FEATURES`). Checks the record (finite, monotonic positions,
 /// uniform time) unless `check=False`; `sample_rate_hz` defaults to 1 / median time step.
@@ -73,21 +117,6 @@ pub fn post_wagon_features<'py>(
         let t = slice1(&time);
         let pv = position.as_array();
         let fv = coupler_force.as_array();
-        let ((n_t, n_v), (f_t, f_c)) = (pv.dim(), fv.dim());
-        if t.len() != n_t || f_t != n_t || n_v < 2 || f_c + 1 != n_v {
-            return Err(invalid_input(format!(
-                "LTD result: time ({n_t},), position ({n_t}, n_v) with n_v >= 2 and coupler_force \
-                 ({n_t}, n_v - 1) expected, got ({},), ({n_t}, {n_v}) and ({f_t}, {f_c})",
-                t.len()
-            )));
-        }
-        if !(settle_s.is_finite() && settle_s >= 0.0) {
-            return Err(invalid_input(format!(
-                "settle_s must be >= 0, got {settle_s}"
-            )));
-        }
-        let (pd, pl) = flat(&pv);
-        let (fd, fl) = flat(&fv);
         let set = FeatureSettings {
             window_start_m: window_start,
             window_end_m: window_end,
@@ -100,21 +129,7 @@ pub fn post_wagon_features<'py>(
             settle_s,
             percentiles: [percentiles.0, percentiles.1],
         };
-        let rows = py
-            .detach(|| -> Result<Vec<[f64; 5]>, PostError> {
-                let p = Record::new(&pd, n_t, n_v, pl)?;
-                let f = Record::new(&fd, n_t, n_v - 1, fl)?;
-                if check {
-                    post::check_ltd_record(&t, &p, &f)?;
-                }
-                let fs = match sample_rate_hz {
-                    Some(fs) => fs,
-                    None => post::sample_rate_hz(&t)?,
-                };
-                WORKSPACE
-                    .with(|ws| post::wagon_features_in(&mut ws.borrow_mut(), &t, &p, &f, fs, &set))
-            })
-            .map_err(post_error)?;
+        let rows = kernel_rows(py, &t, &pv, &fv, &set, sample_rate_hz, check)?;
         let n_w = rows.len();
         let a = Array2::from_shape_vec((n_w, 5), rows.into_iter().flatten().collect())
             .map_err(|e| invalid_input(e.to_string()))?;

@@ -1,0 +1,306 @@
+//! Python face of `surrogate_core`: `TwinKernel`, a fitted LS-SVM / SVR surrogate handed over
+//! once, then evaluated in one call per LTD run (`assess`: the feature kernel of `post.rs`, the
+//! prediction, the range and distance flags, the EN 14363 utilisation and exceedance
+//! probability), or on given inputs (`predict`).
+
+use std::cell::RefCell;
+
+use ltd_core::post::FeatureSettings;
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyTuple;
+use surrogate_core::{
+    IsoOutput, IsoRbfSurrogate, Limits, Prediction, Scaling, SurrogateError, Transform, Workspace,
+};
+
+use crate::error::{guard, invalid_input};
+
+thread_local! {
+    /// Scratch buffers of the prediction, reused by every call on this thread.
+    static WORKSPACE: RefCell<Workspace> = RefCell::new(Workspace::default());
+}
+
+fn surrogate_error(e: SurrogateError) -> PyErr {
+    match e {
+        SurrogateError::InvalidInput(m) => invalid_input(m),
+    }
+}
+
+fn vec1(a: &PyReadonlyArray1<'_, f64>) -> Vec<f64> {
+    a.as_array().iter().copied().collect()
+}
+
+/// A (rows, cols) array as one row-major vector.
+fn rows2(a: &PyReadonlyArray2<'_, f64>) -> (Vec<f64>, usize, usize) {
+    let v = a.as_array();
+    let (r, c) = v.dim();
+    (v.iter().copied().collect(), r, c)
+}
+
+fn array2<'py, T: numpy::Element>(
+    py: Python<'py>,
+    v: Vec<T>,
+    rows: usize,
+    cols: usize,
+) -> PyResult<Bound<'py, PyArray2<T>>> {
+    let a = Array2::from_shape_vec((rows, cols), v).map_err(|e| invalid_input(e.to_string()))?;
+    Ok(a.into_pyarray(py))
+}
+
+/// A fitted isotropic-RBF surrogate (LS-SVM or SVR) and the EN 14363 processing settings of
+/// the features it was trained on (the model's FeatureSpec). Immutable.
+#[pyclass(name = "TwinKernel", module = "railtwin._core", frozen)]
+pub struct PyTwinKernel {
+    model: IsoRbfSurrogate,
+    /// Processing settings of the features (the window and the curve come with each call).
+    processing: FeatureSettings,
+}
+
+#[pymethods]
+impl PyTwinKernel {
+    /// From the fitted arrays of `railtwin.surrogate.MultiOutputSurrogate` (standardised units):
+    /// `transform` "paper" or "physics" (then `physics_columns` = the raw columns of radius,
+    /// superelevation and mean speed); the raw inputs' training range; the feature and output
+    /// standardisation; the standardised training features (L, d); per output its width, support
+    /// rows, dual coefficients, intercept and residual std; and the feature processing settings.
+    #[new]
+    #[pyo3(signature = (*, transform, raw_min, raw_max, feature_mean, feature_scale, output_mean,
+        output_scale, train, sigma, support, dual_coef, intercept, residual_std, cutoff_hz,
+        order, sliding_window_m, grid_step_m, settle_s, percentiles, physics_columns=None,
+        gravity_mps2=ltd_core::resistance::G_MPS2,
+        contact_point_distance_m=ltd_core::track::CONTACT_POINT_DISTANCE_M))]
+    fn new(
+        transform: &str,
+        raw_min: PyReadonlyArray1<'_, f64>,
+        raw_max: PyReadonlyArray1<'_, f64>,
+        feature_mean: PyReadonlyArray1<'_, f64>,
+        feature_scale: PyReadonlyArray1<'_, f64>,
+        output_mean: PyReadonlyArray1<'_, f64>,
+        output_scale: PyReadonlyArray1<'_, f64>,
+        train: PyReadonlyArray2<'_, f64>,
+        sigma: Vec<f64>,
+        support: Vec<Vec<usize>>,
+        dual_coef: Vec<Vec<f64>>,
+        intercept: Vec<f64>,
+        residual_std: Vec<f64>,
+        cutoff_hz: f64,
+        order: usize,
+        sliding_window_m: f64,
+        grid_step_m: f64,
+        settle_s: f64,
+        percentiles: (f64, f64),
+        physics_columns: Option<(usize, usize, usize)>,
+        gravity_mps2: f64,
+        contact_point_distance_m: f64,
+    ) -> PyResult<Self> {
+        guard(|| {
+            let transform = match (transform, physics_columns) {
+                ("paper", _) => Transform::Paper,
+                ("physics", Some((radius, superelevation, speed))) => Transform::Physics {
+                    radius,
+                    superelevation,
+                    speed,
+                    gravity_mps2,
+                    contact_point_distance_m,
+                },
+                ("physics", None) => {
+                    return Err(invalid_input("the physics transform needs physics_columns"))
+                }
+                (other, _) => {
+                    return Err(invalid_input(format!(
+                        "transform must be 'paper' or 'physics', got {other:?}"
+                    )))
+                }
+            };
+            let m = sigma.len();
+            if support.len() != m
+                || dual_coef.len() != m
+                || intercept.len() != m
+                || residual_std.len() != m
+            {
+                return Err(invalid_input(format!(
+                    "per-output arrays must all have {m} entries"
+                )));
+            }
+            let outputs: Vec<IsoOutput> = (0..m)
+                .map(|j| IsoOutput {
+                    sigma: sigma[j],
+                    support: support[j].clone(),
+                    dual_coef: dual_coef[j].clone(),
+                    intercept: intercept[j],
+                    residual_std: residual_std[j],
+                })
+                .collect();
+            let (train, l, _) = rows2(&train);
+            let scaling = Scaling {
+                raw_min: vec1(&raw_min),
+                raw_max: vec1(&raw_max),
+                feature_mean: vec1(&feature_mean),
+                feature_scale: vec1(&feature_scale),
+                output_mean: vec1(&output_mean),
+                output_scale: vec1(&output_scale),
+            };
+            let model = IsoRbfSurrogate::new(transform, scaling, &train, l, &outputs)
+                .map_err(surrogate_error)?;
+            let processing = FeatureSettings {
+                cutoff_hz,
+                order,
+                sliding_window_m,
+                grid_step_m,
+                settle_s,
+                percentiles: [percentiles.0, percentiles.1],
+                ..FeatureSettings::en14363(0.0, 0.0, 0.0, 0.0)
+            };
+            Ok(Self { model, processing })
+        })
+    }
+
+    /// Number of raw inputs per point.
+    #[getter]
+    fn n_inputs(&self) -> usize {
+        self.model.n_inputs()
+    }
+
+    /// Number of outputs per point.
+    #[getter]
+    fn n_outputs(&self) -> usize {
+        self.model.n_outputs()
+    }
+
+    /// Number of distinct kernel widths (kernel rows per point).
+    #[getter]
+    fn n_widths(&self) -> usize {
+        self.model.n_widths()
+    }
+
+    /// (mean (n, m), std (n, m), outside (n, d) bool, distance (n,)) for raw inputs `x` (n, d)
+    /// in physical units.
+    fn predict<'py>(
+        &self,
+        py: Python<'py>,
+        x: PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<Bound<'py, PyTuple>> {
+        guard(|| {
+            let (raw, n, d) = rows2(&x);
+            if d != self.model.n_inputs() {
+                return Err(invalid_input(format!(
+                    "expected inputs of shape (n, {}), got ({n}, {d})",
+                    self.model.n_inputs()
+                )));
+            }
+            let p = self.run(py, &raw)?;
+            let (m, d) = (p.m, p.d_raw);
+            PyTuple::new(
+                py,
+                [
+                    array2(py, p.mean, n, m)?.into_any(),
+                    array2(py, p.std, n, m)?.into_any(),
+                    array2(py, p.outside, n, d)?.into_any(),
+                    p.distance.into_pyarray(py).into_any(),
+                ],
+            )
+        })
+    }
+
+    /// The twin's whole verdict on one LTD run in one call: the 9 surrogate inputs of every
+    /// wagon (the 4 curve values `curve_row` of the track, then the feature kernel's 5 over the
+    /// window with the model's processing settings), the prediction, and its verdict against
+    /// `limits` (m,). Returns (features (n_w, 9), mean, std, utilisation, p_exceed, exceeded
+    /// (n_w, m), outside (n_w, 9), distance (n_w,), extrapolated (n_w,)).
+    #[pyo3(signature = (time, position, coupler_force, *, window, curve, curve_row, limits,
+        distance_threshold, sample_rate_hz=None, check=true))]
+    fn assess<'py>(
+        &self,
+        py: Python<'py>,
+        time: PyReadonlyArray1<'py, f64>,
+        position: PyReadonlyArray2<'py, f64>,
+        coupler_force: PyReadonlyArray2<'py, f64>,
+        window: (f64, f64),
+        curve: (f64, f64),
+        curve_row: [f64; 4],
+        limits: Vec<f64>,
+        distance_threshold: f64,
+        sample_rate_hz: Option<f64>,
+        check: bool,
+    ) -> PyResult<Bound<'py, PyTuple>> {
+        guard(|| {
+            if self.model.n_inputs() != 9 {
+                return Err(invalid_input(format!(
+                    "the twin's features are 9 inputs, the model takes {}",
+                    self.model.n_inputs()
+                )));
+            }
+            let set = FeatureSettings {
+                window_start_m: window.0,
+                window_end_m: window.1,
+                curve_start_m: curve.0,
+                curve_length_m: curve.1,
+                ..self.processing.clone()
+            };
+            let t = time.as_array();
+            let t: Vec<f64> = match t.as_slice() {
+                Some(s) => s.to_vec(),
+                None => t.iter().copied().collect(),
+            };
+            let rows = crate::post::kernel_rows(
+                py,
+                &t,
+                &position.as_array(),
+                &coupler_force.as_array(),
+                &set,
+                sample_rate_hz,
+                check,
+            )?;
+            let n = rows.len();
+            let mut features = Vec::with_capacity(n * 9);
+            for r in &rows {
+                features.extend_from_slice(&curve_row);
+                features.extend_from_slice(r);
+            }
+            let p = self.run(py, &features)?;
+            let lim = Limits {
+                limit: limits,
+                distance_threshold,
+            };
+            let v = p.verdict(&lim).map_err(surrogate_error)?;
+            let m = p.m;
+            PyTuple::new(
+                py,
+                [
+                    array2(py, features, n, 9)?.into_any(),
+                    array2(py, p.mean, n, m)?.into_any(),
+                    array2(py, p.std, n, m)?.into_any(),
+                    array2(py, v.utilisation, n, m)?.into_any(),
+                    array2(py, v.p_exceed, n, m)?.into_any(),
+                    array2(py, v.exceeded, n, m)?.into_any(),
+                    array2(py, p.outside, n, 9)?.into_any(),
+                    p.distance.into_pyarray(py).into_any(),
+                    v.extrapolated.into_pyarray(py).into_any(),
+                ],
+            )
+        })
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "TwinKernel({} inputs, {} outputs, {} training points, {} kernel widths)",
+            self.model.n_inputs(),
+            self.model.n_outputs(),
+            self.model.n_train(),
+            self.model.n_widths()
+        )
+    }
+}
+
+impl PyTwinKernel {
+    fn run(&self, py: Python<'_>, raw: &[f64]) -> PyResult<Prediction> {
+        py.detach(|| WORKSPACE.with(|ws| self.model.predict_in(&mut ws.borrow_mut(), raw)))
+            .map_err(surrogate_error)
+    }
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyTwinKernel>()?;
+    Ok(())
+}

@@ -1,0 +1,233 @@
+use super::*;
+
+/// Deterministic uniform numbers in [0, 1) (a 64-bit LCG; the tests need no statistics).
+struct Lcg(u64);
+
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+const D_RAW: usize = 9;
+
+fn physics() -> Transform {
+    Transform::Physics {
+        radius: 0,
+        superelevation: 1,
+        speed: 4,
+        gravity_mps2: 9.81,
+        contact_point_distance_m: 1.5,
+    }
+}
+
+/// A model like the twin's: l training points, m outputs on `widths` distinct sigmas, SVR-like
+/// sparse supports on every third output.
+fn model(
+    transform: Transform,
+    l: usize,
+    m: usize,
+    widths: usize,
+) -> (IsoRbfSurrogate, Vec<IsoOutput>, Vec<f64>, Scaling) {
+    let mut rng = Lcg(7);
+    let d = D_RAW + transform.extra();
+    let train: Vec<f64> = (0..l * d).map(|_| 2.0 * rng.next() - 1.0).collect();
+    let outputs: Vec<IsoOutput> = (0..m)
+        .map(|j| {
+            let support: Vec<usize> = if j % 3 == 2 {
+                (0..l).filter(|r| (r + j) % 4 == 0).collect()
+            } else {
+                (0..l).collect()
+            };
+            IsoOutput {
+                sigma: 0.5 + (j % widths) as f64 * 0.7,
+                dual_coef: support.iter().map(|_| rng.next() - 0.5).collect(),
+                support,
+                intercept: rng.next() - 0.5,
+                residual_std: 0.1 + 0.01 * j as f64,
+            }
+        })
+        .collect();
+    let scaling = Scaling {
+        raw_min: vec![100.0; D_RAW],
+        raw_max: vec![1000.0; D_RAW],
+        feature_mean: (0..d).map(|k| 300.0 + k as f64).collect(),
+        feature_scale: (0..d).map(|k| 200.0 + 10.0 * k as f64).collect(),
+        output_mean: (0..m).map(|j| 0.1 * j as f64).collect(),
+        output_scale: (0..m).map(|j| 1.0 + 0.5 * j as f64).collect(),
+    };
+    let s = IsoRbfSurrogate::new(transform, scaling.clone(), &train, l, &outputs).unwrap();
+    (s, outputs, train, scaling)
+}
+
+fn raw_points(n: usize) -> Vec<f64> {
+    let mut rng = Lcg(11);
+    (0..n * D_RAW).map(|_| 150.0 + 800.0 * rng.next()).collect()
+}
+
+/// The model written out term by term with `f64::exp` (no grouping, no vector code).
+fn naive(
+    transform: &Transform,
+    outputs: &[IsoOutput],
+    train: &[f64],
+    scaling: &Scaling,
+    raw: &[f64],
+) -> (Vec<f64>, Vec<f64>) {
+    let d = D_RAW + transform.extra();
+    let l = train.len() / d;
+    let mut mean = vec![];
+    let mut dist = vec![];
+    for row in raw.chunks(D_RAW) {
+        let mut z = row.to_vec();
+        if let Transform::Physics {
+            gravity_mps2,
+            contact_point_distance_m,
+            ..
+        } = *transform
+        {
+            let (r, e, v) = (row[0], row[1], row[4]);
+            z.extend([
+                1.0 / r,
+                r.ln(),
+                v * v / r - gravity_mps2 * e / contact_point_distance_m,
+            ]);
+        }
+        for (k, zk) in z.iter_mut().enumerate() {
+            *zk = (*zk - scaling.feature_mean[k]) / scaling.feature_scale[k];
+        }
+        let d2: Vec<f64> = (0..l)
+            .map(|i| (0..d).map(|k| (z[k] - train[i * d + k]).powi(2)).sum())
+            .collect();
+        dist.push(d2.iter().copied().fold(f64::INFINITY, f64::min).sqrt());
+        for (j, o) in outputs.iter().enumerate() {
+            let y: f64 = o
+                .support
+                .iter()
+                .zip(&o.dual_coef)
+                .map(|(&r, &a)| a * (-d2[r] / (2.0 * o.sigma * o.sigma)).exp())
+                .sum();
+            mean.push((y + o.intercept) * scaling.output_scale[j] + scaling.output_mean[j]);
+        }
+    }
+    (mean, dist)
+}
+
+#[test]
+fn predictions_equal_the_term_by_term_model() {
+    for transform in [Transform::Paper, physics()] {
+        let (s, outputs, train, scaling) = model(transform.clone(), 150, 20, 8);
+        assert_eq!(s.n_widths(), 8);
+        let raw = raw_points(18);
+        let p = s.predict(&raw).unwrap();
+        let (mean, dist) = naive(&transform, &outputs, &train, &scaling, &raw);
+        for (a, b) in p.mean.iter().zip(&mean) {
+            assert!((a - b).abs() <= 1e-12 * (1.0 + b.abs()), "{a} vs {b}");
+        }
+        for (a, b) in p.distance.iter().zip(&dist) {
+            assert!((a - b).abs() <= 1e-12 * (1.0 + b), "{a} vs {b}");
+        }
+        for (j, o) in outputs.iter().enumerate() {
+            assert_eq!(p.std[j], o.residual_std * scaling.output_scale[j]);
+        }
+    }
+}
+
+#[test]
+fn every_instruction_set_gives_the_same_bits() {
+    let (s, ..) = model(physics(), 203, 20, 5); // 203: a remainder in every chunked loop
+    let mut z = vec![0.3; s.d];
+    z[2] = -1.1;
+    let (mut d2, mut k) = (vec![0.0; s.l], vec![0.0; s.l]);
+    let (mut a, mut b) = (vec![0.0; s.m], vec![0.0; s.m]);
+    let ma = dispatch::point(&s, &z, &mut d2, &mut k, &mut a);
+    let mb = point_body(&s, &z, &mut d2, &mut k, &mut b);
+    assert_eq!(ma.to_bits(), mb.to_bits());
+    assert_eq!(
+        a.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+        b.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+    );
+}
+
+#[test]
+fn range_flags_follow_the_training_range() {
+    let (s, ..) = model(Transform::Paper, 50, 3, 2);
+    let mut raw = raw_points(2);
+    raw[3] = 99.0; // point 0, input 3 below its minimum
+    raw[D_RAW + 8] = 1000.5; // point 1, input 8 above its maximum
+    let p = s.predict(&raw).unwrap();
+    let flagged: Vec<usize> = (0..2 * D_RAW).filter(|&i| p.outside[i]).collect();
+    assert_eq!(flagged, vec![3, D_RAW + 8]);
+}
+
+#[test]
+fn verdict_is_the_normal_tail() {
+    let p = Prediction {
+        n: 1,
+        m: 4,
+        d_raw: 1,
+        mean: vec![0.8, -0.8, 0.4, 1.0],
+        std: vec![0.1, 0.1, 0.0, 0.0],
+        outside: vec![false],
+        distance: vec![2.0],
+    };
+    let lim = Limits {
+        limit: vec![0.8, 0.8, 0.5, 0.5],
+        distance_threshold: 1.5,
+    };
+    let v = p.verdict(&lim).unwrap();
+    // at the limit: half the mass above it, and the far tail below -limit (16 std away)
+    assert!((v.p_exceed[0] - 0.5).abs() < 1e-15);
+    assert!((v.p_exceed[1] - 0.5).abs() < 1e-15);
+    assert_eq!(&v.p_exceed[2..], &[0.0, 1.0]);
+    assert_eq!(v.exceeded, vec![false, false, false, true]);
+    assert_eq!(v.utilisation, vec![1.0, 1.0, 0.8, 2.0]);
+    assert_eq!(v.extrapolated, vec![true]); // 2.0 > 1.5
+                                            // one std above the limit: Phi(1) = 0.841344746068543 (tables)
+    let one = Prediction {
+        mean: vec![0.9, 0.0, 0.0, 0.0],
+        ..p
+    };
+    let v1 = one.verdict(&lim).unwrap();
+    assert!((v1.p_exceed[0] - 0.841_344_746_068_543).abs() < 1e-14);
+    // the lower tail keeps its relative accuracy far out: Phi(-30) = 4.906713927148187e-198
+    assert!((normal_cdf(-30.0) / 4.906_713_927_148_187e-198 - 1.0).abs() < 1e-13);
+}
+
+#[test]
+fn bad_models_and_inputs_are_refused() {
+    let (s, outputs, train, scaling) = model(Transform::Paper, 20, 2, 1);
+    assert!(s.predict(&[1.0; D_RAW + 1]).is_err());
+    let mut nan = raw_points(1);
+    nan[0] = f64::NAN;
+    assert!(s.predict(&nan).unwrap_err().to_string().contains("NaN"));
+    let mut bad = outputs.clone();
+    bad[0].sigma = 0.0;
+    assert!(IsoRbfSurrogate::new(Transform::Paper, scaling.clone(), &train, 20, &bad).is_err());
+    let mut bad = outputs.clone();
+    bad[1].support[0] = 20;
+    assert!(IsoRbfSurrogate::new(Transform::Paper, scaling.clone(), &train, 20, &bad).is_err());
+    assert!(
+        IsoRbfSurrogate::new(Transform::Paper, scaling.clone(), &train[1..], 20, &outputs).is_err()
+    );
+    let mut sc = scaling.clone();
+    sc.feature_scale[0] = 0.0;
+    assert!(IsoRbfSurrogate::new(Transform::Paper, sc, &train, 20, &outputs).is_err());
+    let (sp, ..) = model(physics(), 20, 2, 1);
+    let mut neg = raw_points(1);
+    neg[0] = -5.0;
+    assert!(sp
+        .predict(&neg)
+        .unwrap_err()
+        .to_string()
+        .contains("positive radius"));
+    let p = s.predict(&raw_points(1)).unwrap();
+    let lim = Limits {
+        limit: vec![1.0],
+        distance_threshold: 1.0,
+    };
+    assert!(p.verdict(&lim).is_err()); // 1 limit for 2 outputs
+}

@@ -1,0 +1,131 @@
+"""The twin's one-call engine (railtwin._core.TwinKernel): for the LS-SVM and the SVR, with the
+paper's and the physics inputs, it returns what the numpy chain returns (features bit for bit,
+predictions to rounding, the same flags and verdict); the LTD run's own record is not checked a
+second time, any other record is; bad inputs are refused."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pandas as pd
+import pytest
+
+railtwin = pytest.importorskip("railtwin._core") and __import__("railtwin")
+
+from railtwin import features as feat
+from railtwin.chain import FeatureSpec, feature_matrix
+from railtwin.columns import FEATURE_COLUMNS, OUTPUT_COLUMNS
+from railtwin.errors import InvalidInputError
+from railtwin.surrogate import MultiOutputSurrogate
+from railtwin.twin import DigitalTwin
+
+TRACK = railtwin.Track.single_curve(600.0, 0.10, 0.001, 200.0, 0.005)
+
+
+@pytest.fixture(scope="module")
+def run():
+    ltd = railtwin.ltd.simulate(railtwin.Consist.paper_default(), TRACK, 20.0)
+    return ltd, feature_matrix(ltd, TRACK)
+
+
+def _fit(method: str, inputs: str, feats: np.ndarray, tmp_path_factory) -> DigitalTwin:
+    """A small model around the run's features, saved and loaded like `railtwin fit`'s."""
+    lo, hi = feats.min(axis=0), feats.max(axis=0)
+    span = np.where(hi > lo, hi - lo, np.abs(lo) * 0.1 + 1e-3)
+    lo, hi = lo - 0.3 * span, hi + 0.3 * span
+    rng = np.random.default_rng(1)
+    x = lo + rng.random((160, len(FEATURE_COLUMNS))) * (hi - lo)
+    z = (x - lo) / (hi - lo)
+    y = np.column_stack([np.sin(3 * z[:, 5 + j % 4]) + 0.1 * j for j in range(len(OUTPUT_COLUMNS))])
+    model = MultiOutputSurrogate(method, inputs=inputs, n_trials=4, seed=0).fit(
+        pd.DataFrame(x, columns=FEATURE_COLUMNS), pd.DataFrame(y, columns=OUTPUT_COLUMNS)
+    )
+    path = tmp_path_factory.mktemp(f"{method}-{inputs}")
+    model.save(path, feature_spec=FeatureSpec().with_inputs(inputs))
+    return DigitalTwin.load(path)
+
+
+@pytest.mark.parametrize(("method", "inputs"), [("lssvm", "paper"), ("svr", "physics")])
+def test_the_native_engine_equals_the_numpy_chain(run, method, inputs, tmp_path_factory):
+    ltd, feats = run
+    twin = _fit(method, inputs, feats, tmp_path_factory)
+    assert twin.engine == "native"
+    fast = twin.assess(ltd, TRACK)
+    kernel, twin._kernel = twin._kernel, None  # the same twin on the numpy path
+    try:
+        slow = twin.assess(ltd, TRACK)
+    finally:
+        twin._kernel = kernel
+    np.testing.assert_array_equal(fast.features, slow.features)
+    np.testing.assert_array_equal(fast.features, feats)
+    scale = np.abs(slow.prediction).max(axis=0)
+    np.testing.assert_allclose(fast.prediction, slow.prediction, rtol=0, atol=1e-10 * scale.max())
+    np.testing.assert_array_equal(fast.std, slow.std)
+    np.testing.assert_allclose(fast.utilisation, slow.utilisation, rtol=1e-9)
+    np.testing.assert_allclose(fast.p_exceed, slow.p_exceed, rtol=1e-9, atol=1e-300)
+    np.testing.assert_allclose(fast.training_distance, slow.training_distance, rtol=1e-9)
+    for name in ("exceeded", "in_range", "extrapolated"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name))
+    np.testing.assert_array_equal(fast.limits, slow.limits)
+    # and the table is built from the same arrays
+    assert fast.table()[list(OUTPUT_COLUMNS)].to_numpy().tolist() == fast.prediction.tolist()
+
+
+def test_the_gp_stays_on_the_numpy_path(run, tmp_path):
+    _, feats = run
+    rng = np.random.default_rng(2)
+    x = feats.min(axis=0) + rng.random((40, 9)) * (np.ptp(feats, axis=0) + 1.0)
+    y = rng.normal(size=(40, len(OUTPUT_COLUMNS)))
+    model = MultiOutputSurrogate("gp", n_restarts=0).fit(
+        pd.DataFrame(x, columns=FEATURE_COLUMNS), pd.DataFrame(y, columns=OUTPUT_COLUMNS)
+    )
+    assert DigitalTwin(model, spec=FeatureSpec()).engine == "python"
+
+
+def test_the_run_record_is_checked_once(run, monkeypatch):
+    """The LTD core verified its own record while recording it: the kernel is told to skip its
+    check for that record, and to check a copy (which could have been edited) in full."""
+    ltd, feats = run
+    assert ltd.record_verified
+    assert not ltd.position.flags.writeable
+    seen = []
+    kernel = feat._native()
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs["check"])
+        return kernel(*args, **kwargs)
+
+    monkeypatch.setattr(feat, "_native", lambda: spy)
+    copy = dataclasses.replace(ltd, position=ltd.position.copy())
+    assert not copy.record_verified
+    np.testing.assert_array_equal(feature_matrix(ltd, TRACK), feats)
+    np.testing.assert_array_equal(feature_matrix(copy, TRACK), feats)
+    assert seen == [False, True]
+
+
+def test_an_edited_record_is_refused_by_the_native_engine(run, tmp_path_factory):
+    ltd, feats = run
+    twin = _fit("lssvm", "paper", feats, tmp_path_factory)
+    position = ltd.position.copy()
+    position[3000, 4] = np.nan
+    with pytest.raises(InvalidInputError, match="NaN"):
+        twin.assess(dataclasses.replace(ltd, position=position), TRACK)
+    position = ltd.position.copy()
+    position[3000, 4] = position[2998, 4] - 1.0
+    with pytest.raises(InvalidInputError, match="monotonic"):
+        twin.assess(dataclasses.replace(ltd, position=position), TRACK)
+
+
+def test_the_kernel_refuses_bad_inputs(run, tmp_path_factory):
+    _, feats = run
+    kernel = _fit("lssvm", "paper", feats, tmp_path_factory)._kernel
+    x = feats.copy()
+    x[2, 6] = np.nan
+    with pytest.raises(InvalidInputError, match="NaN"):
+        kernel.predict(x)
+    with pytest.raises(InvalidInputError, match="shape"):
+        kernel.predict(feats[:, :8])
+    mean, std, outside, dist = kernel.predict(feats)
+    assert mean.shape == std.shape == (len(feats), len(OUTPUT_COLUMNS))
+    assert outside.shape == feats.shape and dist.shape == (len(feats),)
