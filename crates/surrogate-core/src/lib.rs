@@ -8,7 +8,8 @@
 //! 1. the input transform (the raw inputs, or with [`Transform::Physics`] also 1/R, ln R and the
 //!    unbalanced acceleration) and the standardisation;
 //! 2. the squared distances to the L training points, once for all outputs; outputs that share
-//!    a kernel width share one kernel row ([`exp_nonpositive_slice`]);
+//!    a kernel width share one kernel row ([`exp_nonpositive_slice`]); points go in blocks with
+//!    the vector along the points, so no sum is split across vector lanes;
 //! 3. the outputs in physical units, their constant residual std, the per-input range flags and
 //!    the distance to the nearest training point;
 //! 4. optionally ([`Limits`]) the EN 14363 utilisation, the exceedance probability
@@ -129,8 +130,8 @@ pub struct IsoRbfSurrogate {
     /// Constant std of each output in standardised units (RMS LOO / CV residual).
     residual_std: Vec<f64>,
     intercept: Vec<f64>,
-    /// Standardised training features, feature-major (d, l): the distance loop runs along l.
-    train_t: Vec<f64>,
+    /// Standardised training features, row-major (l, d).
+    train: Vec<f64>,
     groups: Vec<Group>,
 }
 
@@ -285,12 +286,6 @@ impl IsoRbfSurrogate {
                 }
             })
             .collect();
-        let mut train_t = vec![0.0; l * d];
-        for i in 0..l {
-            for k in 0..d {
-                train_t[k * l + i] = train[i * d + k];
-            }
-        }
         Ok(Self {
             d_raw,
             d,
@@ -305,7 +300,7 @@ impl IsoRbfSurrogate {
             output_scale: scaling.output_scale,
             residual_std: outputs.iter().map(|o| o.residual_std).collect(),
             intercept: outputs.iter().map(|o| o.intercept).collect(),
-            train_t,
+            train: train.to_vec(),
             groups,
         })
     }
@@ -356,121 +351,115 @@ impl IsoRbfSurrogate {
             outside: vec![false; n * self.d_raw],
             distance: vec![0.0; n],
         };
-        ws.z.resize(self.d, 0.0);
-        ws.d2.resize(self.l, 0.0);
-        ws.k.resize(self.l, 0.0);
-        for i in 0..n {
-            let row = &raw[i * self.d_raw..(i + 1) * self.d_raw];
-            for (j, &x) in row.iter().enumerate() {
-                pred.outside[i * self.d_raw + j] = x < self.raw_min[j] || x > self.raw_max[j];
+        let mut z = vec![0.0; self.d];
+        ws.z.resize(self.d, [0.0; LANES]);
+        ws.d2.resize(self.l, [0.0; LANES]);
+        ws.k.resize(self.l, [0.0; LANES]);
+        ws.out.resize(self.m, [0.0; LANES]);
+        for start in (0..n).step_by(LANES) {
+            let b = (n - start).min(LANES);
+            for zk in ws.z.iter_mut() {
+                *zk = [0.0; LANES]; // padding lanes of a partial block: ignored
             }
-            self.transform.apply(row, &mut ws.z)?;
-            for k in 0..self.d {
-                ws.z[k] = (ws.z[k] - self.feature_mean[k]) / self.feature_scale[k];
+            for p in 0..b {
+                let i = start + p;
+                let row = &raw[i * self.d_raw..(i + 1) * self.d_raw];
+                for (j, &x) in row.iter().enumerate() {
+                    pred.outside[i * self.d_raw + j] = x < self.raw_min[j] || x > self.raw_max[j];
+                }
+                self.transform.apply(row, &mut z)?;
+                for (k, &zk) in z.iter().enumerate() {
+                    ws.z[k][p] = (zk - self.feature_mean[k]) / self.feature_scale[k];
+                }
             }
-            let min_d2 = dispatch::point(
-                self,
-                &ws.z,
-                &mut ws.d2,
-                &mut ws.k,
-                &mut pred.mean[i * self.m..(i + 1) * self.m],
-            );
-            pred.distance[i] = min_d2.sqrt();
-            for j in 0..self.m {
-                let y = &mut pred.mean[i * self.m + j];
-                *y = (*y + self.intercept[j]) * self.output_scale[j] + self.output_mean[j];
-                pred.std[i * self.m + j] = self.residual_std[j] * self.output_scale[j];
+            dispatch::block(self, ws);
+            for p in 0..b {
+                let i = start + p;
+                pred.distance[i] = ws.min_d2[p].sqrt();
+                for j in 0..self.m {
+                    let y = ws.out[j][p];
+                    pred.mean[i * self.m + j] =
+                        (y + self.intercept[j]) * self.output_scale[j] + self.output_mean[j];
+                    pred.std[i * self.m + j] = self.residual_std[j] * self.output_scale[j];
+                }
             }
         }
         Ok(pred)
     }
 }
 
-/// The body of one point's evaluation, compiled once per instruction set in [`dispatch`]:
-/// squared distances to every training point (feature by feature along the training points, a
-/// loop the compiler vectorises), then per kernel width its exp row and the dot product of each
-/// of its outputs. `out` gets the standardised outputs less their intercept. Returns the
-/// smallest squared distance.
+/// Points evaluated together, one vector register of them on AVX-512: every array below holds
+/// a block's points along its last, fixed-size axis.
+const LANES: usize = 8;
+
+/// The evaluation of one block of [`LANES`] points, compiled once per instruction set in
+/// [`dispatch`]. Every loop is elementwise along the points, with no reduction across lanes, so
+/// the compiler vectorises it at the full register width and each point's sums run in the same
+/// order on every machine:
+///
+/// - `ws.z` (d): the standardised features;
+/// - `ws.d2` (l): squared distances to each training point, their minimum in `ws.min_d2`;
+/// - per kernel width, `ws.k` (rows) its kernel values, then each of its outputs' dual sums
+///   into `ws.out` (m): the standardised outputs less their intercept.
 #[inline(always)]
-fn point_body(
-    s: &IsoRbfSurrogate,
-    z: &[f64],
-    d2: &mut [f64],
-    k: &mut [f64],
-    out: &mut [f64],
-) -> f64 {
-    let l = s.l;
-    d2.fill(0.0);
-    for (f, &zf) in z.iter().enumerate() {
-        let col = &s.train_t[f * l..(f + 1) * l];
-        for (acc, &t) in d2.iter_mut().zip(col) {
-            let diff = zf - t;
-            *acc += diff * diff;
+fn block_body(s: &IsoRbfSurrogate, ws: &mut Workspace) {
+    let (l, d) = (s.l, s.d);
+    let z = &ws.z[..d];
+    let d2 = &mut ws.d2[..l];
+    let mut min_d2 = [f64::INFINITY; LANES];
+    for (t, row) in s.train.chunks_exact(d).zip(d2.iter_mut()) {
+        let mut acc = [0.0; LANES];
+        for (&tf, zf) in t.iter().zip(z) {
+            for i in 0..LANES {
+                let diff = zf[i] - tf;
+                acc[i] += diff * diff;
+            }
         }
+        for i in 0..LANES {
+            min_d2[i] = min_d2[i].min(acc[i]);
+        }
+        *row = acc;
     }
-    let min_d2 = d2.iter().copied().fold(f64::INFINITY, f64::min);
+    ws.min_d2 = min_d2;
     for g in &s.groups {
-        let n_rows = match &g.rows {
+        let n_rows = g.rows.as_ref().map_or(l, Vec::len);
+        let k = &mut ws.k[..n_rows];
+        // one flat, elementwise pass: the kernel value of each (training point, lane)
+        match &g.rows {
             None => {
-                for (kv, &dv) in k.iter_mut().zip(d2.iter()) {
-                    *kv = g.gamma * dv;
+                for (kv, &dv) in k.as_flattened_mut().iter_mut().zip(d2.as_flattened()) {
+                    *kv = exp_nonpositive(g.gamma * dv);
                 }
-                l
             }
             Some(rows) => {
                 for (kv, &r) in k.iter_mut().zip(rows) {
-                    *kv = g.gamma * d2[r];
+                    for (x, &dv) in kv.iter_mut().zip(&d2[r]) {
+                        *x = exp_nonpositive(g.gamma * dv);
+                    }
                 }
-                rows.len()
             }
-        };
-        let kr = &mut k[..n_rows];
-        exp_nonpositive_slice(kr);
+        }
         for (c, &j) in g.outs.iter().enumerate() {
-            out[j] = dot(kr, &g.coef[c * n_rows..(c + 1) * n_rows]);
+            let mut acc = [0.0; LANES];
+            for (kv, &a) in k.iter().zip(&g.coef[c * n_rows..(c + 1) * n_rows]) {
+                for i in 0..LANES {
+                    acc[i] += kv[i] * a;
+                }
+            }
+            ws.out[j] = acc;
         }
     }
-    min_d2
 }
 
-/// Dot product with eight independent partial sums (one vector register of them on AVX-512).
-#[inline(always)]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len().min(b.len());
-    let (a, b) = (&a[..n], &b[..n]);
-    let mut acc = [0.0f64; 8];
-    let mut i = 0;
-    while i + 8 <= n {
-        let x: &[f64; 8] = a[i..i + 8].try_into().expect("8 values");
-        let y: &[f64; 8] = b[i..i + 8].try_into().expect("8 values");
-        for k in 0..8 {
-            acc[k] += x[k] * y[k];
-        }
-        i += 8;
-    }
-    let mut tail = 0.0;
-    while i < n {
-        tail += a[i] * b[i];
-        i += 1;
-    }
-    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
-}
-
-/// The point evaluation for the widest instruction set the CPU has. Wider vectors only change
+/// The block evaluation for the widest instruction set the CPU has. Wider vectors only change
 /// how many lanes run at once; no fused multiply-add is enabled, so every lane does the same
 /// IEEE operations and the results are the same on every machine.
 mod dispatch {
-    use super::{point_body, IsoRbfSurrogate};
+    use super::{block_body, IsoRbfSurrogate, Workspace};
 
     #[cfg(target_arch = "x86_64")]
     #[allow(unsafe_code)]
-    pub(super) fn point(
-        s: &IsoRbfSurrogate,
-        z: &[f64],
-        d2: &mut [f64],
-        k: &mut [f64],
-        out: &mut [f64],
-    ) -> f64 {
+    pub(super) fn block(s: &IsoRbfSurrogate, ws: &mut Workspace) {
         use std::sync::OnceLock;
         static LEVEL: OnceLock<u8> = OnceLock::new();
         let level = *LEVEL.get_or_init(|| {
@@ -487,9 +476,9 @@ mod dispatch {
         // SAFETY: each branch runs only where the CPU reports the features it was compiled for.
         unsafe {
             match level {
-                2 => point_avx512(s, z, d2, k, out),
-                1 => point_avx2(s, z, d2, k, out),
-                _ => point_body(s, z, d2, k, out),
+                2 => block_avx512(s, ws),
+                1 => block_avx2(s, ws),
+                _ => block_body(s, ws),
             }
         }
     }
@@ -497,47 +486,31 @@ mod dispatch {
     #[cfg(target_arch = "x86_64")]
     #[allow(unsafe_code)]
     #[target_feature(enable = "avx512f")]
-    unsafe fn point_avx512(
-        s: &IsoRbfSurrogate,
-        z: &[f64],
-        d2: &mut [f64],
-        k: &mut [f64],
-        out: &mut [f64],
-    ) -> f64 {
-        point_body(s, z, d2, k, out)
+    unsafe fn block_avx512(s: &IsoRbfSurrogate, ws: &mut Workspace) {
+        block_body(s, ws)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[allow(unsafe_code)]
     #[target_feature(enable = "avx2")]
-    unsafe fn point_avx2(
-        s: &IsoRbfSurrogate,
-        z: &[f64],
-        d2: &mut [f64],
-        k: &mut [f64],
-        out: &mut [f64],
-    ) -> f64 {
-        point_body(s, z, d2, k, out)
+    unsafe fn block_avx2(s: &IsoRbfSurrogate, ws: &mut Workspace) {
+        block_body(s, ws)
     }
 
     #[cfg(not(target_arch = "x86_64"))]
-    pub(super) fn point(
-        s: &IsoRbfSurrogate,
-        z: &[f64],
-        d2: &mut [f64],
-        k: &mut [f64],
-        out: &mut [f64],
-    ) -> f64 {
-        point_body(s, z, d2, k, out)
+    pub(super) fn block(s: &IsoRbfSurrogate, ws: &mut Workspace) {
+        block_body(s, ws)
     }
 }
 
 /// Scratch buffers of [`IsoRbfSurrogate::predict_in`], kept between calls.
 #[derive(Clone, Debug, Default)]
 pub struct Workspace {
-    z: Vec<f64>,
-    d2: Vec<f64>,
-    k: Vec<f64>,
+    z: Vec<[f64; LANES]>,
+    d2: Vec<[f64; LANES]>,
+    k: Vec<[f64; LANES]>,
+    min_d2: [f64; LANES],
+    out: Vec<[f64; LANES]>,
 }
 
 /// Predictions for n points (row-major arrays).

@@ -139,17 +139,37 @@ fn predictions_equal_the_term_by_term_model() {
 #[test]
 fn every_instruction_set_gives_the_same_bits() {
     let (s, ..) = model(physics(), 203, 20, 5); // 203: a remainder in every chunked loop
-    let mut z = vec![0.3; s.d];
-    z[2] = -1.1;
-    let (mut d2, mut k) = (vec![0.0; s.l], vec![0.0; s.l]);
-    let (mut a, mut b) = (vec![0.0; s.m], vec![0.0; s.m]);
-    let ma = dispatch::point(&s, &z, &mut d2, &mut k, &mut a);
-    let mb = point_body(&s, &z, &mut d2, &mut k, &mut b);
-    assert_eq!(ma.to_bits(), mb.to_bits());
-    assert_eq!(
-        a.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-        b.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
-    );
+    let raw = raw_points(70); // two blocks, the second partial
+    let mut ws = Workspace::default();
+    let dispatched = s.predict_in(&mut ws, &raw).unwrap();
+    // the last (partial) block again, through the generic body
+    let mut z = vec![0.0; s.d];
+    for zk in ws.z.iter_mut() {
+        *zk = [0.0; LANES];
+    }
+    for p in 0..6 {
+        let row = &raw[(64 + p) * D_RAW..(65 + p) * D_RAW];
+        s.transform.apply(row, &mut z).unwrap();
+        for (k, &zk) in z.iter().enumerate() {
+            ws.z[k][p] = (zk - s.feature_mean[k]) / s.feature_scale[k];
+        }
+    }
+    block_body(&s, &mut ws);
+    for p in 0..6 {
+        let i = 64 + p;
+        assert_eq!(
+            dispatched.distance[i].to_bits(),
+            ws.min_d2[p].sqrt().to_bits()
+        );
+        for j in 0..s.m {
+            let y = (ws.out[j][p] + s.intercept[j]) * s.output_scale[j] + s.output_mean[j];
+            assert_eq!(
+                dispatched.mean[i * s.m + j].to_bits(),
+                y.to_bits(),
+                "point {i} output {j}"
+            );
+        }
+    }
 }
 
 #[test]
