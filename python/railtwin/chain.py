@@ -1,5 +1,5 @@
 """One simulation chain, layout -> LTD -> features -> wagon MB -> EN 14363 outputs, and the
-:class:`FeatureSpec` that says how the features are computed.
+:class:`FeatureSpec` that says how the features and the safety outputs are computed.
 
 Every path that turns a run into surrogate inputs or safety outputs calls these functions: the
 dataset evaluator (:func:`railtwin.dataset.pipeline.evaluate_sample`), ``railtwin validate``,
@@ -10,7 +10,10 @@ features computed exactly as those it was trained on:
 - ``railtwin fit`` / ``reproduce`` copy it, with the model's input transform, into every model
   folder (``model.json``: ``feature_spec``);
 - the twin computes the features with the model's spec, and refuses a spec or a features table
-  that differs from it (:class:`~railtwin.errors.InvalidInputError` naming the differences).
+  that differs from it (:class:`~railtwin.errors.InvalidInputError` naming the differences);
+- the safety outputs of a dataset row and of ``railtwin validate`` are processed with the same
+  spec (:func:`safety_outputs`: window, grid step, low-pass, sliding mean and percentiles), so
+  the settings a ``dataset.json`` records are those its outputs were computed with.
 
 Files written before the spec existed: a ``dataset.json`` without ``feature_spec`` gets the spec
 its recorded ``simulation`` settings imply (margin and run-in were already recorded there; the
@@ -59,7 +62,10 @@ class FeatureSpec:
     the EN 14363 processing of the coupler forces (defaults: :mod:`railtwin.en14363`);
     ``settle_s`` (s) the record kept around each wagon's stretch for the filter; ``inputs`` the
     model's input transform ("paper" or "physics"; a dataset's spec says "paper": it stores the
-    raw features). The safety outputs use the same window, run-in and grid step.
+    raw features). The safety outputs (:func:`safety_outputs`) use the same window, run-in,
+    grid step, cut-off, filter order, sliding window and percentiles
+    (:meth:`output_settings`); ``settle_s`` is for the features only (the wagon record is its
+    own run over the window).
     """
 
     window_margin_m: float = DEFAULT_MARGIN_M
@@ -165,6 +171,16 @@ class FeatureSpec:
             "sliding_window_m": self.sliding_window_m,
             "grid_step_m": self.grid_step_m,
             "settle_s": self.settle_s,
+            "percentiles": self.percentiles,
+        }
+
+    def output_settings(self) -> dict[str, Any]:
+        """The processing keyword arguments of :func:`railtwin.en14363.safety_outputs`."""
+        return {
+            "step_m": self.grid_step_m,
+            "cutoff_hz": self.cutoff_hz,
+            "filter_order": self.filter_order,
+            "sliding_window_m": self.sliding_window_m,
             "percentiles": self.percentiles,
         }
 
@@ -344,10 +360,13 @@ def wagon_run(
 
 
 def safety_outputs(result: Any, track: Any, spec: FeatureSpec = DEFAULT_SPEC) -> dict[str, float]:
-    """The 20 EN 14363 outputs of a wagon run that ended "ok", over the spec's window, keyed by
-    :data:`~railtwin.columns.OUTPUT_COLUMNS`."""
+    """The 20 EN 14363 outputs of a wagon run that ended "ok", keyed by
+    :data:`~railtwin.columns.OUTPUT_COLUMNS`, processed as ``spec`` says: over its window, on its
+    grid step, with its low-pass cut-off and order, sliding window and percentiles
+    (:meth:`FeatureSpec.output_settings`). The default spec gives exactly
+    ``railtwin.en14363.safety_outputs(result, window=...)``."""
     raw = en14363.safety_outputs(
-        result, window=spec.window(track), track=track, step_m=spec.grid_step_m
+        result, window=spec.window(track), track=track, **spec.output_settings()
     )
     return {k: float(raw[k]) for k in OUTPUT_COLUMNS}
 
@@ -362,8 +381,8 @@ def wagon_outputs(
     wagon: Any = None,
     **wagon_options: Any,
 ) -> tuple[Any, dict[str, float]]:
-    """(:func:`wagon_run`, its :func:`safety_outputs`); the outputs are NaN unless the run's
-    status is "ok"."""
+    """(:func:`wagon_run`, its :func:`safety_outputs` with ``spec``); the outputs are NaN
+    unless the run's status is "ok"."""
     result = wagon_run(ltd, track, vehicle, speed_mps, spec, wagon=wagon, **wagon_options)
     if str(result.status) != "ok":
         return result, dict.fromkeys(OUTPUT_COLUMNS, math.nan)

@@ -5,6 +5,11 @@ chain: a low-pass filter with a 20 Hz cut-off in time, then a sliding mean over 
 a statistic: the percentile-max (the larger magnitude of the 0.15 % and 99.85 % percentiles) or
 the median.
 
+The module constants below are the standard's settings and the defaults;
+:func:`safety_outputs` takes each of them as an argument, and
+:func:`railtwin.chain.safety_outputs` passes those of the dataset's or model's
+:class:`~railtwin.chain.FeatureSpec`, so outputs are processed as the stored spec says.
+
 Sources for the processing. Checked: the paper (section 3: 20 Hz low-pass, 2 m sliding mean,
 max |P0.15|, |P99.85|; median = P50) and the table of assessment quantities of UIC 518 /
 EN 14363 reproduced in the GENSYS acceptance-test course notes
@@ -124,6 +129,50 @@ def _sample_rate(time: np.ndarray | None, sample_rate_hz: float | None, n: int) 
     return 1.0 / dt0
 
 
+def _is_real(v: object) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+
+
+def _check_cutoff(cutoff_hz: float) -> float:
+    if not (_is_real(cutoff_hz) and np.isfinite(cutoff_hz) and cutoff_hz > 0.0):
+        raise InvalidInputError(
+            f"cutoff_hz must be a positive finite number (Hz), got {cutoff_hz!r}"
+        )
+    return float(cutoff_hz)
+
+
+def _check_order(order: int) -> int:
+    # even: the compiled feature kernel (ltd_core::post) builds its filter of pole pairs and
+    # refuses odd orders, and the FeatureSpec checks the same, so features and outputs accept
+    # the same settings
+    ok = isinstance(order, (int, np.integer)) and not isinstance(order, bool)
+    if not (ok and order >= 2 and order % 2 == 0):
+        raise InvalidInputError(f"filter order must be an even integer >= 2, got {order!r}")
+    return int(order)
+
+
+def _check_window_m(window_m: float) -> float:
+    if not (_is_real(window_m) and np.isfinite(window_m) and window_m > 0.0):
+        raise InvalidInputError(
+            f"sliding window must be a positive finite length (m), got {window_m!r}"
+        )
+    return float(window_m)
+
+
+def _check_percentiles(percentiles: tuple[float, float]) -> tuple[float, float]:
+    p = tuple(percentiles) if isinstance(percentiles, (tuple, list, np.ndarray)) else None
+    if (
+        p is None
+        or len(p) != 2
+        or not all(_is_real(v) and np.isfinite(v) for v in p)
+        or not 0.0 <= p[0] < p[1] <= 100.0
+    ):
+        raise InvalidInputError(
+            f"percentiles must be (low, high) in % with 0 <= low < high <= 100, got {percentiles!r}"
+        )
+    return float(p[0]), float(p[1])
+
+
 # --------------------------------------------------------------------------- processing
 def lowpass(
     signal: np.ndarray,
@@ -131,10 +180,16 @@ def lowpass(
     cutoff_hz: float = CUTOFF_HZ,
     order: int = FILTER_ORDER,
 ) -> np.ndarray:
-    """Zero-phase Butterworth low-pass of ``signal`` along axis 0 (all columns at once)."""
+    """Zero-phase Butterworth low-pass of ``signal`` along axis 0 (all columns at once).
+
+    ``cutoff_hz`` (Hz, > 0) and ``order`` (even, >= 2; forward-backward doubles it). If the
+    cut-off is at or above half the sample rate (``sample_rate_hz <= 2 cutoff_hz``) the record
+    holds nothing above its Nyquist frequency that the filter would remove, so the signal is
+    returned unchanged (a copy), as in the compiled feature kernel (``ltd_core::post``).
+    """
     x = np.asarray(signal, dtype=float)
-    if not (np.isfinite(cutoff_hz) and cutoff_hz > 0.0):
-        raise InvalidInputError(f"cutoff_hz must be positive, got {cutoff_hz}")
+    cutoff_hz = _check_cutoff(cutoff_hz)
+    order = _check_order(order)
     if sample_rate_hz <= 2.0 * cutoff_hz:
         return x.copy()  # nothing above the Nyquist frequency to remove
     sos = _butter_sos(order, cutoff_hz, sample_rate_hz)
@@ -311,12 +366,17 @@ def _stat_input(x: np.ndarray) -> np.ndarray:
     return x
 
 
-def percentile_max(x: np.ndarray, axis: int | None = None) -> np.ndarray | float:
-    """max(|P0.15|, |P99.85|) of a processed signal (paper section 3, EN 14363 F1/F2).
+def percentile_max(
+    x: np.ndarray, axis: int | None = None, percentiles: tuple[float, float] = PERCENTILES
+) -> np.ndarray | float:
+    """max(|P_low|, |P_high|) of a processed signal; by default max(|P0.15|, |P99.85|) (paper
+    section 3, EN 14363 F1/F2).
 
-    Percentiles by linear interpolation between order statistics (numpy's default).
+    ``percentiles`` (low, high) in %, 0 <= low < high <= 100. Percentiles by linear
+    interpolation between order statistics (numpy's default).
     """
-    lo, hi = np.percentile(_stat_input(x), PERCENTILES, axis=axis)
+    pct = _check_percentiles(percentiles)
+    lo, hi = np.percentile(_stat_input(x), pct, axis=axis)
     out = np.maximum(np.abs(lo), np.abs(hi))
     return float(out) if np.ndim(out) == 0 else out
 
@@ -338,15 +398,20 @@ def assessment_grid(window: Window, step_m: float = GRID_STEP_M) -> np.ndarray:
     return window.start_m + step_m * np.arange(n)
 
 
-def check_coverage(position: np.ndarray, window: Window, what: str = "signal") -> None:
+def check_coverage(
+    position: np.ndarray,
+    window: Window,
+    what: str = "signal",
+    window_m: float = SLIDING_WINDOW_M,
+) -> None:
     """Raise unless every column of ``position`` (n, k) covers ``window``.
 
-    Half the sliding-mean window of slack is allowed at each end (the mean is then taken over
-    the part that exists).
+    Half the sliding-mean window ``window_m`` (m) of slack is allowed at each end (the mean is
+    then taken over the part that exists).
     """
     p = np.asarray(position, dtype=float)
     p = p[:, None] if p.ndim == 1 else p
-    half = 0.5 * SLIDING_WINDOW_M
+    half = 0.5 * _check_window_m(window_m)
     short = (p[0] > window.start_m + half) | (p[-1] < window.end_m - half)
     if np.any(short):
         j = int(np.argmax(short))
@@ -363,6 +428,10 @@ def safety_outputs(
     *,
     track=None,
     step_m: float = GRID_STEP_M,
+    cutoff_hz: float = CUTOFF_HZ,
+    filter_order: int = FILTER_ORDER,
+    sliding_window_m: float = SLIDING_WINDOW_M,
+    percentiles: tuple[float, float] = PERCENTILES,
 ) -> dict[str, float]:
     """The paper's 20 safety outputs of a wagon run, keyed by :data:`railtwin.columns.OUTPUT_COLUMNS`.
 
@@ -376,7 +445,20 @@ def safety_outputs(
     All are magnitudes (percentile-max). The statistics are taken on a uniform ``step_m`` grid
     over ``window``; if no window is given, the assessment window of ``track``
     (:func:`railtwin.window.assessment_window`), else the whole record.
+
+    The processing settings default to the EN 14363 ones of this module: ``cutoff_hz`` (Hz)
+    and ``filter_order`` of the zero-phase Butterworth low-pass (:func:`lowpass`; a cut-off at
+    or above half the record's sample rate leaves the signals unfiltered, there being nothing
+    above the Nyquist frequency to remove), ``sliding_window_m`` (m) of the sliding mean and
+    ``percentiles`` (low, high, %) of the percentile-max. :func:`railtwin.chain.safety_outputs`
+    passes those of a :class:`~railtwin.chain.FeatureSpec`. Bad settings raise
+    :class:`~railtwin.errors.InvalidInputError`.
     """
+    # settings first: a bad one is named before any work on the record
+    cutoff_hz = _check_cutoff(cutoff_hz)
+    filter_order = _check_order(filter_order)
+    sliding_window_m = _check_window_m(sliding_window_m)
+    percentiles = _check_percentiles(percentiles)
     time = np.asarray(wagon_result.time, dtype=float)
     s = np.asarray(wagon_result.s, dtype=float)
     q = np.asarray(wagon_result.Q, dtype=float)
@@ -396,18 +478,18 @@ def safety_outputs(
         _finite(f"wagon result {name}", arr)
     if np.any(q0 <= 0.0):
         raise InvalidInputError(f"static wheel loads must be positive, got {q0}")
-    _check_position(s[:, None], SLIDING_WINDOW_M)
+    _check_position(s[:, None], sliding_window_m)
     fs = _sample_rate(time, None, n)
     if window is None:
         window = (
             assessment_window(track) if track is not None else Window(float(s[0]), float(s[-1]))
         )
-    check_coverage(s, window, "wagon record")
+    check_coverage(s, window, "wagon record", sliding_window_m)
     grid = assessment_grid(window, step_m)
 
-    filtered = lowpass(np.concatenate([y, q, sum_y], axis=1), fs)
+    filtered = lowpass(np.concatenate([y, q, sum_y], axis=1), fs, cutoff_hz, filter_order)
     y_f, q_f, sum_y_f = filtered[:, :8], filtered[:, 8:16], filtered[:, 16:]
-    half = 0.5 * SLIDING_WINDOW_M
+    half = 0.5 * sliding_window_m
     inside = Window(window.start_m - half, window.end_m + half).contains(s)
     lifted = np.any((q_f <= 0.0) & inside[:, None], axis=0)
     if np.any(lifted):
@@ -421,9 +503,10 @@ def safety_outputs(
     dqq = (q0[None, :] - q_f) / q0[None, :]
     quantities = np.concatenate([yq, dqq, sum_y_f], axis=1)
     (smoothed,) = _box_means_on_grid(
-        [quantities], np.broadcast_to(s[:, None], quantities.shape), grid
+        [quantities], np.broadcast_to(s[:, None], quantities.shape), grid, sliding_window_m
     )
-    values = np.atleast_1d(percentile_max(smoothed, axis=0))  # axis=0: one value per column
+    # axis=0: one value per column
+    values = np.atleast_1d(percentile_max(smoothed, axis=0, percentiles=percentiles))
     return {name: float(v) for name, v in zip(OUTPUT_COLUMNS, values, strict=True)}
 
 
