@@ -144,6 +144,15 @@ def test_spec_round_trip_and_bad_blocks():
         FeatureSpec.from_dict({**spec.to_dict(), "filter_order": 3})
     with pytest.raises(InvalidInputError, match="window_margin_m"):
         FeatureSpec(window_margin_m=float("nan"))
+    # what the feature kernel cannot compute is refused when the spec is made, not at the
+    # first LTD run: a pair of percentiles that does not bracket the median, a filter order
+    # beyond the kernel's
+    for bad in [(60.0, 70.0), (10.0, 40.0), (50.0, 50.0)]:
+        with pytest.raises(InvalidInputError, match="percentiles"):
+            FeatureSpec(percentiles=bad)
+    with pytest.raises(InvalidInputError, match="filter_order"):
+        FeatureSpec(filter_order=34)
+    assert FeatureSpec(percentiles=(50.0, 99.0), filter_order=32).filter_order == 32
     # a dataset.json written before the spec existed: the spec of its simulation settings
     old = {"config": {"simulation": {"window_margin_m": 20.0, "run_in_m": 10.0}}}
     assert chain.spec_of_dataset(old) == FeatureSpec(window_margin_m=20.0, run_in_m=10.0)

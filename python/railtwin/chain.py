@@ -44,6 +44,9 @@ from railtwin.window import DEFAULT_MARGIN_M, DEFAULT_RUN_IN_M, Window, assessme
 
 #: Schema version of the ``feature_spec`` block (in dataset.json and model.json).
 FEATURE_SPEC_SCHEMA_VERSION = 1
+#: Highest Butterworth order of the feature kernel (ltd_core::post::MAX_FILTER_ORDER): beyond
+#: it the sections lose their accuracy in double precision.
+MAX_FILTER_ORDER = 32
 #: Input transforms a spec may name (:mod:`railtwin.surrogate.transforms`).
 _TRANSFORMS = ("paper", "physics")
 
@@ -89,16 +92,28 @@ class FeatureSpec:
             if not _is_number(v) or not (math.isfinite(v) and v > 0.0):
                 errors.append(f"{name} must be a finite number > 0, got {v!r}")
         order = self.filter_order
-        if isinstance(order, bool) or not isinstance(order, int) or order < 2 or order % 2:
-            errors.append(f"filter_order must be an even integer >= 2, got {order!r}")
+        if (
+            isinstance(order, bool)
+            or not isinstance(order, int)
+            or not 2 <= order <= MAX_FILTER_ORDER
+            or order % 2
+        ):
+            errors.append(
+                f"filter_order must be an even integer in [2, {MAX_FILTER_ORDER}], got {order!r}"
+            )
         p = self.percentiles
         if (
             not isinstance(p, tuple)
             or len(p) != 2
             or not all(_is_number(q) for q in p)
-            or not 0.0 <= p[0] < p[1] <= 100.0
+            or not 0.0 <= p[0] <= 50.0 <= p[1] <= 100.0
+            or p[0] == p[1]
         ):
-            errors.append(f"percentiles must be (low, high) with 0 <= low < high <= 100, got {p!r}")
+            # the features take the median too: the pair must bracket it
+            errors.append(
+                f"percentiles must be (low, high) with 0 <= low <= 50 <= high <= 100 and "
+                f"low < high, got {p!r}"
+            )
         if self.inputs not in _TRANSFORMS:
             errors.append(f"inputs must be one of {_TRANSFORMS}, got {self.inputs!r}")
         if errors:
