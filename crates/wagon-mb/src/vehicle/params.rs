@@ -1,7 +1,10 @@
 //! Wagon parameters: plain data, read-only during a run. The documented defaults (with the source
 //! of every value) live in `data/wagon_y25.toml`, embedded here; users change a copy of that file.
 
+use std::sync::OnceLock;
+
 use serde::{Deserialize, Serialize};
+use toml::{Table, Value};
 
 use crate::error::{Result, WagonError};
 
@@ -308,6 +311,68 @@ impl WagonParams {
             + 8.0 * self.axle_box.mass_kg
     }
 
+    /// The parameters as an in-memory tree of sections (`section -> name -> value`), in the
+    /// order of the fields: the layout of the parameter file, without going through its text.
+    /// Floats stay floats (NaN and infinities included), `schema_version` an integer and the
+    /// switches booleans.
+    pub fn to_table(&self) -> Result<Table> {
+        match Value::try_from(self) {
+            Ok(Value::Table(t)) => Ok(t),
+            Ok(other) => Err(WagonError::InvalidInput(format!(
+                "wagon parameters serialise to a {}, not a table",
+                other.type_str()
+            ))),
+            Err(e) => Err(WagonError::InvalidInput(format!(
+                "wagon parameters cannot be serialised: {e}"
+            ))),
+        }
+    }
+
+    /// Builds and validates the parameters from a complete tree in the layout of
+    /// [`Self::to_table`] (every field present, except those the file may leave out). Unknown
+    /// names and values of the wrong type are errors naming the parameter (`section.name`); an
+    /// integer given for a float parameter is taken as that float.
+    pub fn from_table(mut table: Table) -> Result<Self> {
+        conform(schema(), &mut table, "")?;
+        Self::from_conformed(table)
+    }
+
+    /// A validated copy with the values of `overrides` (`section -> name -> value`, any subset)
+    /// replaced and all others kept bit for bit. Unknown sections or names and values of the
+    /// wrong type are errors naming them; an integer given for a float parameter is taken as
+    /// that float.
+    pub fn with_overrides(&self, mut overrides: Table) -> Result<Self> {
+        let mut tree = self.to_table()?;
+        // Only whole sections are overridden: `schema_version` describes the file, not the wagon.
+        for (name, section) in &overrides {
+            if !matches!(tree.get(name), Some(Value::Table(_))) {
+                return Err(WagonError::InvalidInput(format!(
+                    "unknown parameter section '{name}'"
+                )));
+            }
+            if !section.is_table() {
+                return Err(WagonError::InvalidInput(format!(
+                    "parameter section {name} must be a table of named values, got {}",
+                    describe(section)
+                )));
+            }
+        }
+        conform(&tree, &mut overrides, "")?;
+        merge(&mut tree, overrides);
+        Self::from_conformed(tree)
+    }
+
+    /// Deserialises a tree that [`conform`] accepted, then validates it.
+    fn from_conformed(table: Table) -> Result<Self> {
+        let p: WagonParams = Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| {
+                WagonError::InvalidInput(format!("malformed wagon parameters: {}", e.message()))
+            })?;
+        p.validate()?;
+        Ok(p)
+    }
+
     /// Checks every value is finite and in its physical range.
     pub fn validate(&self) -> Result<()> {
         if self.schema_version != SCHEMA_VERSION {
@@ -447,7 +512,11 @@ impl WagonParams {
                 k.friction_coefficient,
             ),
         ];
+        // Every float field is in `positive` or `non_negative` (the test
+        // `every_float_field_must_be_finite` walks all of them): NaN and infinities, which a TOML
+        // file (`nan`, `inf`) or a tree from a caller can carry, are never parameters.
         for (name, v) in positive {
+            non_finite(name, v)?;
             if !(v.is_finite() && v > 0.0) {
                 return Err(WagonError::InvalidInput(format!(
                     "{name} must be finite and > 0, got {v}"
@@ -512,6 +581,7 @@ impl WagonParams {
             ),
         ];
         for (name, v) in non_negative {
+            non_finite(name, v)?;
             if !(v.is_finite() && v >= 0.0) {
                 return Err(WagonError::InvalidInput(format!(
                     "{name} must be finite and >= 0, got {v}"
@@ -566,6 +636,122 @@ impl WagonParams {
     }
 }
 
+/// The tree of the default parameters: the names and value types [`WagonParams::from_table`]
+/// accepts.
+fn schema() -> &'static Table {
+    static SCHEMA: OnceLock<Table> = OnceLock::new();
+    SCHEMA.get_or_init(|| {
+        // The embedded file is checked by the tests; failing here is a build defect.
+        WagonParams::default()
+            .to_table()
+            .expect("default parameters serialise")
+    })
+}
+
+/// `path.key`, or `key` at the top.
+fn dotted(path: &str, key: &str) -> String {
+    if path.is_empty() {
+        key.to_string()
+    } else {
+        format!("{path}.{key}")
+    }
+}
+
+/// A float as the parameter file writes it (`nan`, `inf`, `-inf`, else Rust's shortest form).
+fn float_text(v: f64) -> String {
+    if v.is_nan() {
+        "nan".into()
+    } else if v.is_infinite() {
+        if v > 0.0 { "inf" } else { "-inf" }.into()
+    } else {
+        format!("{v}")
+    }
+}
+
+/// A value for an error message: its type and, for a scalar, the value.
+fn describe(v: &Value) -> String {
+    match v {
+        Value::Float(f) => format!("float {}", float_text(*f)),
+        Value::Integer(i) => format!("integer {i}"),
+        Value::Boolean(b) => format!("boolean {b}"),
+        Value::String(s) => format!("string {s:?}"),
+        other => other.type_str().to_string(),
+    }
+}
+
+/// What a value of the type of `v` is called in an error message.
+fn expected(v: &Value) -> &'static str {
+    match v {
+        Value::Float(_) => "a number",
+        Value::Integer(_) => "an integer",
+        Value::Boolean(_) => "a boolean (true or false)",
+        Value::String(_) => "a string",
+        Value::Table(_) => "a table of named values",
+        Value::Array(_) => "an array",
+        Value::Datetime(_) => "a date",
+    }
+}
+
+/// Checks that every name in `given` is in `template` (same layout) and every value has the
+/// template's type, recursing into tables; integers given where the template has a float become
+/// that float (a mass written `30000` rather than `30000.0`). `path` is the dotted name of
+/// `given` (empty at the top). Errors name the parameter.
+fn conform(template: &Table, given: &mut Table, path: &str) -> Result<()> {
+    for (key, value) in given.iter_mut() {
+        let name = dotted(path, key);
+        let Some(want) = template.get(key) else {
+            return Err(WagonError::InvalidInput(
+                if path.is_empty() && value.is_table() {
+                    format!("unknown parameter section '{key}'")
+                } else {
+                    format!("unknown parameter {name}")
+                },
+            ));
+        };
+        match (want, &mut *value) {
+            (Value::Table(t), Value::Table(g)) => conform(t, g, &name)?,
+            (Value::Float(_), Value::Integer(i)) => {
+                let f = *i as f64;
+                *value = Value::Float(f);
+            }
+            (w, g) if std::mem::discriminant(w) == std::mem::discriminant(g) => {}
+            (w, g) => {
+                return Err(WagonError::InvalidInput(format!(
+                    "{name} must be {}, got {}",
+                    expected(w),
+                    describe(g)
+                )))
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Writes the values of `given` over those of `base`, recursing into tables (positions of
+/// existing names are kept).
+fn merge(base: &mut Table, given: Table) {
+    for (key, value) in given {
+        match (base.get_mut(&key), value) {
+            (Some(Value::Table(b)), Value::Table(g)) => merge(b, g),
+            (_, v) => {
+                base.insert(key, v);
+            }
+        }
+    }
+}
+
+/// The error of a NaN or infinite `v` for the parameter `name` (`section.name`).
+fn non_finite(name: &str, v: f64) -> Result<()> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(WagonError::InvalidInput(format!(
+            "{name} = {} must be a finite number",
+            float_text(v)
+        )))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -613,5 +799,174 @@ mod tests {
             }
             other => panic!("expected MalformedFile, got {other:?}"),
         }
+    }
+
+    /// `section -> name -> value` from TOML text (the overrides of the tests).
+    fn table(text: &str) -> Table {
+        toml::from_str(text).unwrap()
+    }
+
+    fn message(r: Result<WagonParams>) -> String {
+        match r {
+            Err(WagonError::InvalidInput(m)) => m,
+            other => panic!("expected InvalidInput, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn the_tree_keeps_the_field_order_and_round_trips() {
+        let p = WagonParams::default();
+        let tree = p.to_table().unwrap();
+        let sections: Vec<&str> = tree.keys().map(String::as_str).collect();
+        assert_eq!(
+            sections,
+            [
+                "schema_version",
+                "carbody",
+                "bogie",
+                "wheelset",
+                "axle_box",
+                "primary",
+                "secondary",
+                "longitudinal",
+                "simplified_contact"
+            ]
+        );
+        let carbody: Vec<&str> = tree["carbody"]
+            .as_table()
+            .unwrap()
+            .keys()
+            .map(String::as_str)
+            .take(3)
+            .collect();
+        assert_eq!(carbody, ["half_mass_kg", "half_ixx_kgm2", "half_iyy_kgm2"]);
+        assert!(tree["schema_version"].is_integer());
+        assert!(tree["longitudinal"]["free"].is_bool());
+        assert_eq!(WagonParams::from_table(tree).unwrap(), p);
+    }
+
+    #[test]
+    fn an_override_changes_exactly_that_field() {
+        let p = WagonParams::default();
+        // an integer for a float parameter is that float
+        let q = p
+            .with_overrides(table("[carbody]\nhalf_mass_kg = 30000"))
+            .unwrap();
+        let mut want = p.clone();
+        want.carbody.half_mass_kg = 30_000.0;
+        assert_eq!(q, want);
+        let q = p
+            .with_overrides(table(
+                "[longitudinal]\nfree = false\n[primary]\nlenoir_angle_rad = 0.2",
+            ))
+            .unwrap();
+        let mut want = p.clone();
+        want.longitudinal.free = false;
+        want.primary.lenoir_angle_rad = 0.2;
+        assert_eq!(q, want);
+        // the order of the tree survives the merge
+        assert_eq!(q.to_table().unwrap().keys().nth(1).unwrap(), "carbody");
+        assert_eq!(p.with_overrides(Table::new()).unwrap(), p);
+    }
+
+    #[test]
+    fn unknown_names_are_named() {
+        let p = WagonParams::default();
+        let m = message(p.with_overrides(table("[no_such]\nx = 1.0")));
+        assert_eq!(m, "unknown parameter section 'no_such'");
+        let m = message(p.with_overrides(table("[bogie]\nno_such = 1.0")));
+        assert_eq!(m, "unknown parameter bogie.no_such");
+        // the schema version is not a section of the wagon
+        let m = message(p.with_overrides(table("schema_version = 2")));
+        assert_eq!(m, "unknown parameter section 'schema_version'");
+        let m = message(WagonParams::from_table(table("[bogie]\nno_such = 1.0")));
+        assert_eq!(m, "unknown parameter bogie.no_such");
+    }
+
+    #[test]
+    fn wrong_types_name_the_parameter_and_the_type() {
+        let p = WagonParams::default();
+        let m = message(p.with_overrides(table("[carbody]\nhalf_mass_kg = true")));
+        assert_eq!(m, "carbody.half_mass_kg must be a number, got boolean true");
+        let m = message(p.with_overrides(table("[carbody]\nhalf_mass_kg = \"heavy\"")));
+        assert_eq!(
+            m,
+            "carbody.half_mass_kg must be a number, got string \"heavy\""
+        );
+        let m = message(p.with_overrides(table("[longitudinal]\nfree = 1")));
+        assert_eq!(
+            m,
+            "longitudinal.free must be a boolean (true or false), got integer 1"
+        );
+        let m = message(p.with_overrides(table("carbody = 3.0")));
+        assert_eq!(
+            m,
+            "parameter section carbody must be a table of named values, got float 3"
+        );
+        let m = message(p.with_overrides(table("[carbody]\nhalf_mass_kg = [1.0]")));
+        assert_eq!(m, "carbody.half_mass_kg must be a number, got array");
+        let mut tree = p.to_table().unwrap();
+        tree.insert("schema_version".into(), Value::Float(2.0));
+        let m = message(WagonParams::from_table(tree));
+        assert_eq!(m, "schema_version must be an integer, got float 2");
+    }
+
+    #[test]
+    fn non_finite_and_negative_overrides_are_named() {
+        let p = WagonParams::default();
+        let m = message(p.with_overrides(table("[bogie]\nmass_kg = nan")));
+        assert_eq!(m, "bogie.mass_kg = nan must be a finite number");
+        let m = message(p.with_overrides(table("[bogie]\nmass_kg = -inf")));
+        assert_eq!(m, "bogie.mass_kg = -inf must be a finite number");
+        let m = message(p.with_overrides(table("[bogie]\nmass_kg = -1.0")));
+        assert_eq!(m, "bogie.mass_kg must be finite and > 0, got -1");
+        // the same check reads the parameter file
+        let bad = DEFAULT_PARAMETER_FILE.replace("half_mass_kg = 40710.0", "half_mass_kg = inf");
+        let m = message(WagonParams::from_toml_str(&bad, "x"));
+        assert_eq!(m, "carbody.half_mass_kg = inf must be a finite number");
+    }
+
+    /// Walks every float field of the tree, so that a field added without a range check in
+    /// `validate` (or listed there under another name) fails here.
+    #[test]
+    fn every_float_field_must_be_finite() {
+        let tree = WagonParams::default().to_table().unwrap();
+        let mut checked = 0;
+        for (section, values) in &tree {
+            let Some(values) = values.as_table() else {
+                continue;
+            };
+            for (key, value) in values {
+                if !value.is_float() {
+                    continue;
+                }
+                let mut bad = tree.clone();
+                bad[section.as_str()]
+                    .as_table_mut()
+                    .unwrap()
+                    .insert(key.clone(), Value::Float(f64::NAN));
+                let m = message(WagonParams::from_table(bad));
+                assert_eq!(m, format!("{section}.{key} = nan must be a finite number"));
+                checked += 1;
+            }
+        }
+        // 75 float fields today; more may come, each covered by the walk
+        assert!(checked >= 75, "{checked} float fields");
+    }
+
+    #[test]
+    fn a_full_tree_needs_every_field() {
+        let mut tree = WagonParams::default().to_table().unwrap();
+        tree["bogie"].as_table_mut().unwrap().remove("mass_kg");
+        let m = message(WagonParams::from_table(tree));
+        assert!(m.contains("missing field `mass_kg`"), "{m}");
+        // a field with a documented default may be left out, as in the file
+        let mut tree = WagonParams::default().to_table().unwrap();
+        tree["wheelset"]
+            .as_table_mut()
+            .unwrap()
+            .remove("contact_virtual_penetration_factor");
+        let p = WagonParams::from_table(tree).unwrap();
+        assert_eq!(p.wheelset.contact_virtual_penetration_factor, 0.55);
     }
 }
