@@ -75,10 +75,12 @@ class Wagon:
 
     @classmethod
     def from_parameters(cls, parameters: dict[str, Any]) -> Wagon:
-        """From a nested dict as returned by :attr:`parameters`."""
-        bad = _non_finite(parameters)
-        if bad:
-            raise InvalidInputError(f"wagon parameter {bad} must be a finite number")
+        """From a complete nested dict as returned by :attr:`parameters`.
+
+        Validated in Rust: an unknown name, a value of the wrong type, a NaN or infinite number
+        or a value out of its physical range raises :class:`InvalidInputError` naming the
+        parameter (``section.name``).
+        """
         return cls(_core.Wagon.from_parameters(parameters))
 
     @staticmethod
@@ -92,16 +94,13 @@ class Wagon:
         return dict(self._native.parameters())
 
     def with_parameters(self, **sections: dict[str, Any]) -> Wagon:
-        """A copy with some values changed, e.g. ``with_parameters(carbody={"half_mass_kg": 30e3})``."""
-        p = self.parameters
-        for name, values in sections.items():
-            if name not in p or not isinstance(p[name], dict):
-                raise InvalidInputError(f"unknown parameter section {name!r}")
-            for k, v in values.items():
-                if k not in p[name]:
-                    raise InvalidInputError(f"unknown parameter {name}.{k}")
-                p[name][k] = v
-        return Wagon.from_parameters(p)
+        """A copy with some values changed, e.g. ``with_parameters(carbody={"half_mass_kg": 30e3})``.
+
+        All other values are kept exactly. Unknown sections or names, values of the wrong type
+        and values :meth:`from_parameters` would refuse raise :class:`InvalidInputError` naming
+        them.
+        """
+        return Wagon(self._native.with_parameters(sections))
 
     def to_toml(self) -> str:
         """The parameters as TOML text (for `from_file`)."""
@@ -166,20 +165,6 @@ class WagonResult:
 
 #: The fields of WagonResult that the typed record of the run (``_core.WagonRun``) carries.
 _RUN_FIELDS = tuple(f.name for f in fields(WagonResult) if f.name != "extras")
-
-
-def _non_finite(obj: Any, where: str = "") -> str | None:
-    """Dotted name of the first NaN or infinite number in a nested dict or list, or None."""
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return f"{where} = {obj}"
-    items = (
-        obj.items() if isinstance(obj, dict) else enumerate(obj) if isinstance(obj, list) else ()
-    )
-    for k, v in items:
-        found = _non_finite(v, f"{where}.{k}" if where else str(k))
-        if found:
-            return found
-    return None
 
 
 def _shift(x: Any) -> float:
