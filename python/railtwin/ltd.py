@@ -99,7 +99,8 @@ class LtdResult:
     - ``brake_cylinder_pressure`` (n_t, n_v): brake-cylinder pressure, Pa gauge;
     - ``brake_force`` (n_t, n_v): air-brake force on each vehicle, N, positive against forward
       motion (a run without ``brake_schedule`` has the pipe at its running pressure, the
-      cylinders empty and no brake force throughout).
+      cylinders empty and no brake force throughout: read-only constant views, copy them to
+      edit).
 
     Also the ``consist`` and ``track`` of the run, ``stop_reason`` ("passed_curve", "stalled", "stopped"
     (at a stand under the air brake), "t_end", "track_end"), ``integrator``, counters ``n_steps``, ``n_rejected``, ``n_rhs_evals``, the
@@ -310,10 +311,11 @@ def simulate(
         and raw.brake_force is not None
     ):
         pipe, cyl, fb = raw.brake_pipe_pressure, raw.brake_cylinder_pressure, raw.brake_force
-    else:  # a run without a brake schedule: the running pressure and no brake
+    else:  # a run without a brake schedule: the running pressure and no brake, as read-only
+        # views of one value each (no n_t x n_v arrays to allocate and fill on every run)
         shape = raw.position.shape
-        pipe = np.full(shape, consist.brake_pipe_running_pressure)
-        cyl, fb = np.zeros(shape), np.zeros(shape)
+        pipe = np.broadcast_to(np.float64(consist.brake_pipe_running_pressure), shape)
+        cyl = fb = np.broadcast_to(np.float64(0.0), shape)
     if raw.traction_limited.size and raw.traction_limited[0]:
         warnings.warn(
             "the locomotive cannot hold the reference speed at the start (its tractive-effort "
