@@ -14,13 +14,26 @@
 //!   as `railtwin.en14363._box_means_on_grid` defines it (running trapezoid integral, window
 //!   clipped to the record), on the window's 0.5 m grid;
 //! - statistics: percentiles by linear interpolation between order statistics (numpy's
-//!   default), found with `select_nth_unstable` instead of a sort;
+//!   default), found without a sort: scans at the two ends for the extreme percentiles, and for
+//!   the median a count and a selection inside a narrow band of values bracketed by a strided
+//!   sample (exact: where the band misses, or where `select_nth_unstable`'s answer could depend
+//!   on the order of ties, the selection falls back to it);
 //! - mean speed in the full curve: curve length over the time between the crossings of its two
 //!   ends, interpolated linearly in the position record.
 //!
 //! Written by hand, not with a DSP crate, because the point is speed *and* bit-level agreement
 //! with the scipy design (a different design or padding would move the numbers); single
-//! thread, and the inner loops allocate nothing (buffers are sized once per call).
+//! thread, and the buffers live in a [`FeatureWorkspace`] that callers keep between calls.
+//!
+//! The hot loops are compiled twice, for the build's baseline (SSE2 on x86-64) and for AVX2,
+//! and the second runs where the CPU has it (detected once; `RAILTWIN_NO_SIMD=1` pins the
+//! first; see `simd.rs`): the crate is built for generic x86-64, which leaves the machines'
+//! wider vectors unused, and the filter, the sliding mean's divisions and the scans are
+//! vector work. Results are the same bit for bit on either path: the vector code does each
+//! lane's IEEE operations in the scalar order, sums are never reassociated and nothing is
+//! fused (the tests hold both paths to fingerprints of the outputs from before the dispatch).
+//! The coupler forces are filtered all together, lane by lane in one sample-major block,
+//! which hides the latency of each signal's recursion behind the others.
 
 use thiserror::Error;
 
@@ -41,32 +54,64 @@ fn invalid<T>(msg: String) -> PostResult<T> {
 }
 
 mod filter;
+mod simd;
 mod smooth;
 
 pub use filter::{butter_lowpass_sos, Sos, ZeroPhaseFilter, LANES};
+pub use simd::{simd_level, with_simd_level, SimdLevel};
 pub use smooth::{grid_len, percentiles_linear, GridMean};
 
-/// Number of NaN or infinite values. A sum is finite iff all its terms are (short of
-/// overflow), so blocks are summed in eight independent lanes (vectorised) and only a block
-/// whose sum is not finite is counted value by value.
-fn count_non_finite(data: &[f64]) -> usize {
-    data.chunks(1024)
-        .map(|block| {
-            let mut acc = [0.0f64; 8];
-            let mut it = block.chunks_exact(8);
-            for c in &mut it {
-                for l in 0..8 {
-                    acc[l] += c[l];
+/// Number of NaN or infinite values. With SSE2 only (`Generic`), blocks are summed in eight
+/// independent lanes (one add per value) and only a block whose sum is not finite is counted
+/// value by value (a sum is finite iff its terms are, short of overflow, which only sends a
+/// block to the exact count). With AVX2 the values that are not finite are counted directly:
+/// a branch-free reduction the compiler vectorises cleanly at that width. The same count
+/// either way.
+#[inline(always)]
+fn count_non_finite(level: SimdLevel, data: &[f64]) -> usize {
+    match level {
+        SimdLevel::Generic => data
+            .chunks(1024)
+            .map(|block| {
+                if sum_is_finite(block) {
+                    0
+                } else {
+                    block.iter().filter(|v| !v.is_finite()).count()
                 }
-            }
-            let rest: f64 = it.remainder().iter().sum();
-            if (acc.iter().sum::<f64>() + rest).is_finite() {
-                0
-            } else {
-                block.iter().filter(|v| !v.is_finite()).count()
-            }
-        })
-        .sum()
+            })
+            .sum(),
+        _ => data.iter().map(|&v| usize::from(!v.is_finite())).sum(),
+    }
+}
+
+/// Whether the sum of `a` (in eight lanes) is finite: true if all values are finite, short of
+/// an overflow (which callers resolve by counting).
+#[inline(always)]
+fn sum_is_finite(a: &[f64]) -> bool {
+    let mut acc = [0.0f64; 8];
+    let mut it = a.chunks_exact(8);
+    for c in &mut it {
+        for l in 0..8 {
+            acc[l] += c[l];
+        }
+    }
+    (acc.iter().sum::<f64>() + it.remainder().iter().sum::<f64>()).is_finite()
+}
+
+/// Whether any value of `a` may be NaN or infinite: exactly that with AVX2, and with SSE2
+/// "the sum is not finite" (see [`count_non_finite`]; the caller counts after a yes).
+#[inline(always)]
+fn maybe_non_finite(level: SimdLevel, a: &[f64]) -> bool {
+    match level {
+        SimdLevel::Generic => !sum_is_finite(a),
+        _ => a.iter().fold(false, |bad, &v| bad | !v.is_finite()),
+    }
+}
+
+/// Whether `b[i] < a[i]` anywhere (a vehicle moving back between two rows).
+#[inline(always)]
+fn any_below(a: &[f64], b: &[f64]) -> bool {
+    a.iter().zip(b).fold(false, |back, (x, y)| back | (y < x))
 }
 
 // ------------------------------------------------------------------------------------ record
@@ -125,43 +170,83 @@ impl<'a> Record<'a> {
         self.n_cols
     }
 
-    #[inline]
+    #[inline(always)]
     fn at(&self, i: usize, j: usize) -> f64 {
         self.data[i * self.row_stride + j * self.col_stride]
     }
 
-    fn non_finite(&self) -> usize {
-        count_non_finite(self.data)
+    /// `dst[i * row_step + c * lane_step]` = column `col0 + c` at row `starts[c] + i`, for
+    /// c < starts.len() and i < n, rows past the end repeating the last one. Destination row
+    /// by destination row: the writes run in sequence, the reads are one strided stream per
+    /// column (which the prefetchers follow), no index arithmetic beyond an add.
+    #[inline(always)]
+    fn gather(
+        &self,
+        col0: usize,
+        starts: &[usize],
+        n: usize,
+        dst: &mut [f64],
+        row_step: usize,
+        lane_step: usize,
+        offs: &mut Vec<usize>,
+    ) {
+        let last = self.n_t - 1;
+        // rows no column clips: every value at offs[c] + i row_stride
+        let direct = starts
+            .iter()
+            .map(|&s| self.n_t.saturating_sub(s))
+            .min()
+            .unwrap_or(0)
+            .min(n);
+        offs.clear();
+        offs.extend(
+            starts
+                .iter()
+                .enumerate()
+                .map(|(c, &s)| s.min(last) * self.row_stride + (col0 + c) * self.col_stride),
+        );
+        for i in 0..direct {
+            let base = i * self.row_stride;
+            for (c, &o) in offs.iter().enumerate() {
+                dst[i * row_step + c * lane_step] = self.data[o + base];
+            }
+        }
+        for i in direct..n {
+            for (c, &s) in starts.iter().enumerate() {
+                dst[i * row_step + c * lane_step] = self.at((s + i).min(last), col0 + c);
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn non_finite(&self, level: SimdLevel) -> usize {
+        count_non_finite(level, self.data)
     }
 
     /// (any value not finite, a column that goes back): one pass over the record, which
-    /// for a long train is tens of MB and memory-bound. No early exit inside a block: the
-    /// branch-free sum and OR over it vectorise.
+    /// for a long train is tens of MB and memory-bound, a block of rows at a time (each row
+    /// against the one before it, the previous block's last row too). No early exit inside a
+    /// block: the branch-free tests over it vectorise.
+    #[inline(always)]
+    #[cfg(test)] // (the check calls `scan_at` with its own level)
     fn scan_monotone(&self) -> (bool, bool) {
+        self.scan_at(simd_level())
+    }
+
+    /// [`Self::scan_monotone`], the tests chosen for `level` (see [`count_non_finite`]).
+    #[inline(always)]
+    fn scan_at(&self, level: SimdLevel) -> (bool, bool) {
         let (n, c) = (self.n_t, self.n_cols);
-        let finite = |a: &[f64]| -> bool {
-            let mut acc = [0.0f64; 8];
-            let mut it = a.chunks_exact(8);
-            for ch in &mut it {
-                for l in 0..8 {
-                    acc[l] += ch[l];
-                }
-            }
-            (acc.iter().sum::<f64>() + it.remainder().iter().sum::<f64>()).is_finite()
-        };
-        let back = |a: &[f64], b: &[f64]| a.iter().zip(b).fold(false, |acc, (x, y)| acc | (y < x));
         let (mut bad, mut goes_back) = (false, false);
         match self.layout {
             Layout::RowMajor => {
                 let rows = (4096 / c.max(1)).max(1); // rows per block
                 for i in (0..n).step_by(rows) {
                     let end = (i + rows).min(n);
-                    let block = &self.data[i * c..end * c];
-                    bad |= !finite(block);
-                    // each row against the one before it (the previous block's last row too)
+                    bad |= maybe_non_finite(level, &self.data[i * c..end * c]);
                     let from = i.max(1);
                     if from < end {
-                        goes_back |= back(
+                        goes_back |= any_below(
                             &self.data[(from - 1) * c..(end - 1) * c],
                             &self.data[from * c..end * c],
                         );
@@ -170,8 +255,8 @@ impl<'a> Record<'a> {
             }
             Layout::ColMajor => {
                 for col in self.data.chunks_exact(n.max(1)) {
-                    bad |= !finite(col);
-                    goes_back |= n > 1 && back(&col[..n - 1], &col[1..]);
+                    bad |= maybe_non_finite(level, col);
+                    goes_back |= n > 1 && any_below(&col[..n - 1], &col[1..]);
                 }
             }
         }
@@ -179,6 +264,7 @@ impl<'a> Record<'a> {
     }
 
     /// Number of samples of column `j` (non-decreasing) below `x` (`inclusive`: at or below).
+    #[inline(always)]
     fn count_below(&self, j: usize, x: f64, inclusive: bool) -> usize {
         let (mut lo, mut hi) = (0, self.n_t);
         while lo < hi {
@@ -256,12 +342,30 @@ pub const WAGON_FEATURES: [&str; 5] = [
 
 /// Checks an LTD record as `railtwin.features` does: all values finite, no vehicle moving back.
 pub fn check_ltd_record(time_s: &[f64], position_m: &Record, force_n: &Record) -> PostResult<()> {
-    let (pos_bad, goes_back) = position_m.scan_monotone();
-    let pos_bad = if pos_bad { position_m.non_finite() } else { 0 };
+    check_at(simd_level(), time_s, position_m, force_n)
+}
+
+simd::multiversion! {
+    fn check_at(time_s: &[f64], position_m: &Record, force_n: &Record) -> PostResult<()> = check_body;
+}
+
+#[inline(always)]
+fn check_body(
+    level: SimdLevel,
+    time_s: &[f64],
+    position_m: &Record,
+    force_n: &Record,
+) -> PostResult<()> {
+    let (pos_bad, goes_back) = position_m.scan_at(level);
+    let pos_bad = if pos_bad {
+        position_m.non_finite(level)
+    } else {
+        0
+    };
     for (name, bad) in [
-        ("time", count_non_finite(time_s)),
+        ("time", count_non_finite(level, time_s)),
         ("position", pos_bad),
-        ("coupler_force", force_n.non_finite()),
+        ("coupler_force", force_n.non_finite(level)),
     ] {
         if bad > 0 {
             return invalid(format!(
@@ -278,31 +382,68 @@ pub fn check_ltd_record(time_s: &[f64], position_m: &Record, force_n: &Record) -
 /// Sample rate of uniformly spaced `time_s`, Hz: 1 / median step, rejecting steps that differ
 /// from it by more than 0.1 % (`railtwin.en14363._sample_rate`).
 pub fn sample_rate_hz(time_s: &[f64]) -> PostResult<f64> {
-    let mut dt: Vec<f64> = time_s.windows(2).map(|w| w[1] - w[0]).collect();
-    if dt.is_empty() {
+    rate_at(simd_level(), time_s)
+}
+
+simd::multiversion! {
+    fn rate_at(time_s: &[f64]) -> PostResult<f64> = rate_body;
+}
+
+#[inline(always)]
+fn rate_body(_level: SimdLevel, time_s: &[f64]) -> PostResult<f64> {
+    if time_s.len() < 2 {
         return invalid("need at least 2 time samples".into());
     }
-    // NaN steps count as not increasing, as numpy's `dt <= 0` check with `any` does not
-    if dt.iter().any(|&d| d.is_nan() || d <= 0.0) {
+    // the steps, on the fly (no copy unless they differ): NaN steps count as not increasing,
+    // as numpy's `dt <= 0` check with `any` does not
+    let (t0, t1) = (&time_s[..time_s.len() - 1], &time_s[1..]);
+    let bad = t0.iter().zip(t1).fold(false, |b, (a, c)| {
+        let d = c - a;
+        b | d.is_nan() | (d <= 0.0)
+    });
+    if bad {
         return invalid("time must be strictly increasing".into());
     }
-    let (lo_max, hi) = {
-        let m = dt.len();
-        let mid = m / 2;
-        let (left, &mut hi, _) = dt.select_nth_unstable_by(mid, f64::total_cmp);
-        let lo_max = if m % 2 == 0 {
-            left.iter().copied().fold(f64::NEG_INFINITY, f64::max)
-        } else {
-            hi
-        };
-        (lo_max, hi)
-    };
-    let dt0 = if dt.len() % 2 == 0 {
-        (lo_max + hi) / 2.0
+    let m = t0.len();
+    let mid = m / 2;
+    let d0 = t1[0] - t0[0];
+    let uniform = t0.iter().zip(t1).fold(true, |u, (a, c)| u & (c - a == d0));
+    let dt: Vec<f64> = if uniform {
+        Vec::new()
     } else {
-        hi
+        t0.iter().zip(t1).map(|(a, c)| c - a).collect()
     };
-    let worst = dt.iter().fold(0.0_f64, |w, &d| w.max((d - dt0).abs()));
+    // the median step: order statistics mid - 1 and mid (mid alone for odd m), exactly those
+    // of `select_nth_unstable` (and the maximum below it): all steps are positive numbers,
+    // whose order and values leave no choice
+    let k = if m % 2 == 0 { mid - 1 } else { mid };
+    let pair = if uniform {
+        Some((d0, d0)) // equal steps: every statistic is that step
+    } else {
+        smooth::select_pair(&dt, k, &mut Vec::new())
+    };
+    let (lo_max, hi) = match pair {
+        Some((a, b)) if m % 2 == 0 => (a, b),
+        Some((a, _)) => (a, a),
+        None => {
+            let mut dt = dt.clone();
+            let (left, &mut hi, _) = dt.select_nth_unstable_by(mid, f64::total_cmp);
+            let lo_max = if m % 2 == 0 {
+                left.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+            } else {
+                hi
+            };
+            (lo_max, hi)
+        }
+    };
+    let dt0 = if m % 2 == 0 { (lo_max + hi) / 2.0 } else { hi };
+    // the largest deviation (a maximum: in any order the same; for equal steps the one
+    // deviation, 0 unless d0 + d0 overflowed)
+    let worst = if uniform {
+        0.0_f64.max((d0 - dt0).abs())
+    } else {
+        dt.iter().fold(0.0_f64, |w, &d| w.max((d - dt0).abs()))
+    };
     if worst > 1e-3 * dt0 {
         return invalid(
             "time samples are not uniformly spaced; the low-pass filter needs a constant sample \
@@ -346,13 +487,40 @@ pub fn wagon_features(
 /// allocations (which the allocator maps anew, page by page, each time).
 #[derive(Clone, Debug, Default)]
 pub struct FeatureWorkspace {
+    /// Sample-major block of all couplers' segments, filtered in place.
+    block: Vec<f64>,
+    /// The filtered segments, coupler-major.
     filt: Vec<f64>,
+    /// Offsets of [`Record::gather`].
+    offs: Vec<usize>,
+    /// Keys of the percentiles' selection band.
+    band: Vec<i64>,
+    /// The sliding-mean evaluator, keyed by (window start, step, points, window) bits.
+    grid: Option<((u64, u64, usize, u64), GridMean)>,
+    /// One wagon's front and rear forces where copied, its two sliding means.
+    front: Vec<f64>,
+    rear: Vec<f64>,
+    mean_front: Vec<f64>,
+    mean_rear: Vec<f64>,
     /// The last filter, keyed by (order, cut-off bits, sample-rate bits).
     filter: Option<((usize, u64, u64), ZeroPhaseFilter)>,
 }
 
 /// [`wagon_features`] with the buffers of `ws` (same numbers).
 pub fn wagon_features_in(
+    ws: &mut FeatureWorkspace,
+    time_s: &[f64],
+    position_m: &Record,
+    force_n: &Record,
+    fs_hz: f64,
+    set: &FeatureSettings,
+) -> PostResult<Vec<[f64; 5]>> {
+    features_body(simd_level(), ws, time_s, position_m, force_n, fs_hz, set)
+}
+
+/// [`wagon_features_in`] with the stages compiled for `level`.
+fn features_body(
+    level: SimdLevel,
     ws: &mut FeatureWorkspace,
     time_s: &[f64],
     position_m: &Record,
@@ -415,7 +583,7 @@ pub fn wagon_features_in(
         .unwrap_or(0);
     let c_len = (c_extra + len).min(n_t);
 
-    let mut filter = if fs_hz <= 2.0 * set.cutoff_hz {
+    let filter = if fs_hz <= 2.0 * set.cutoff_hz {
         if !(set.cutoff_hz.is_finite() && set.cutoff_hz > 0.0) {
             return invalid(format!("cutoff_hz must be positive, got {}", set.cutoff_hz));
         }
@@ -469,78 +637,128 @@ pub fn wagon_features_in(
         }
     }
 
-    // every coupler filtered once, LANES at a time, into filt[c * c_len ..][..c_len]
-    ws.filt.clear();
+    // every coupler filtered once, all side by side in one sample-major block (row i holds
+    // sample start[c] + i of every coupler c, lanes past n_w zero), then copied out to
+    // filt[c * c_len ..][..c_len]
+    let v = filter::vector_lanes(level);
+    let stride = n_w.div_ceil(v) * v;
+    let pad = filter.as_ref().map_or(0, |f| f.padlen());
+    let block = &mut ws.block;
+    // (old contents are kept by the resize but every value is written below)
+    block.resize((c_len + 2 * pad) * stride, 0.0);
+    // (rows past the record's end repeat its last row; lanes past n_w are zero)
+    force_n.gather(
+        0,
+        &start[..n_w],
+        c_len,
+        &mut block[pad * stride..],
+        stride,
+        1,
+        &mut ws.offs,
+    );
+    for c in n_w..stride {
+        let dst = &mut block[pad * stride + c..];
+        dst.iter_mut()
+            .step_by(stride)
+            .take(c_len)
+            .for_each(|x| *x = 0.0);
+    }
+    if let Some(f) = filter {
+        filter::filter_block_at(level, f, block, stride, c_len);
+    }
+    // out to filt[c * c_len ..][..c_len], block row by block row (a sequential read; one
+    // sequential write stream per coupler)
     ws.filt.resize(n_w * c_len, 0.0);
-    let filt = &mut ws.filt[..];
-    let gather = |c: usize, i: usize| force_n.at((start[c] + i).min(last), c);
-    for first in (0..n_w).step_by(LANES) {
-        let lanes = LANES.min(n_w - first);
-        match filter.as_mut() {
-            Some(f) => f.filter_lanes(
-                c_len,
-                lanes,
-                |l, i| gather(first + l, i),
-                |l, i, v| {
-                    filt[(first + l) * c_len + i] = v;
-                },
-            )?,
-            None => {
-                for l in 0..lanes {
-                    for i in 0..c_len {
-                        filt[(first + l) * c_len + i] = gather(first + l, i);
-                    }
-                }
-            }
+    for (i, row) in block[pad * stride..]
+        .chunks_exact(stride)
+        .take(c_len)
+        .enumerate()
+    {
+        for (c, &x) in row[..n_w].iter().enumerate() {
+            ws.filt[c * c_len + i] = x;
         }
     }
+    let filt = &ws.filt[..];
 
-    let mut grid = GridMean::new(
-        set.window_start_m,
-        set.grid_step_m,
+    let grid_key = (
+        set.window_start_m.to_bits(),
+        set.grid_step_m.to_bits(),
         n_q,
-        set.sliding_window_m,
+        set.sliding_window_m.to_bits(),
     );
-    let mut pos = vec![0.0; len];
-    let mut front = vec![0.0; len];
-    let mut rear = vec![0.0; len];
-    let mut mean_front = vec![0.0; n_q];
-    let mut mean_rear = vec![0.0; n_q];
+    if ws.grid.as_ref().map(|(k, _)| *k) != Some(grid_key) {
+        let g = GridMean::new(
+            set.window_start_m,
+            set.grid_step_m,
+            n_q,
+            set.sliding_window_m,
+        );
+        ws.grid = Some((grid_key, g));
+    }
+    let grid = &mut ws.grid.as_mut().expect("grid just set").1;
+    // every wagon's positions at its rows (wagon w: pos_all[w * len..][..len]), in the block's
+    // memory, free now (a smaller working set: the records stay in L2 more often)
+    let pos_all = &mut ws.block[..n_w * len];
+    position_m.gather(1, &i0[..n_w], len, pos_all, 1, len, &mut ws.offs);
+    let pos_all = &ws.block[..n_w * len];
+    ws.mean_front.resize(n_q, 0.0);
+    ws.mean_rear.resize(n_q, 0.0);
+    let (mean_front, mean_rear) = (&mut ws.mean_front[..], &mut ws.mean_rear[..]);
     let pct = [set.percentiles[0], 50.0, set.percentiles[1]];
     let mut stats = [0.0; 3];
     let mut out = Vec::with_capacity(n_w);
     for w in 0..n_w {
-        let has_rear = w + 1 < n_w;
+        // rows i0 + i, clipped to the record's end: a direct run, then the last row repeated
+        let pos = &pos_all[w * len..(w + 1) * len];
+        let direct = len.min(n_t - i0[w].min(last));
         // wagon w sees coupler w in front and coupler w + 1 behind, at its own rows (both
         // couplers' segments start at or before the wagon's first row)
         let f_seg = &filt[w * c_len..(w + 1) * c_len];
-        // rows i0 + i, clipped to the record's end: a direct run, then the last row repeated
-        let direct = len.min(n_t - i0[w].min(last));
-        for (i, v) in pos.iter_mut().enumerate() {
-            *v = position_m.at(i0[w] + i.min(direct - 1), w + 1);
-        }
-        copy_seen(f_seg, i0[w] - start[w], direct, &mut front);
-        if has_rear {
+        let front = seen(f_seg, i0[w] - start[w], direct, len, &mut ws.front);
+        let rear = if w + 1 < n_w {
             let r_seg = &filt[(w + 1) * c_len..(w + 2) * c_len];
-            copy_seen(r_seg, i0[w] - start[w + 1], direct, &mut rear);
+            seen(r_seg, i0[w] - start[w + 1], direct, len, &mut ws.rear)
         } else {
-            rear.fill(0.0);
-        }
-        grid.means2(&pos, &front, &rear, &mut mean_front, &mut mean_rear);
-        percentiles_linear(&mut mean_front, &pct, &mut stats);
+            ws.rear.clear();
+            ws.rear.resize(len, 0.0);
+            &ws.rear[..]
+        };
+        smooth::means2_at(level, grid, pos, front, rear, mean_front, mean_rear);
+        smooth::percentiles_at(level, mean_front, &pct, &mut stats, &mut ws.band);
         let (med_f, max_f) = (stats[1], stats[0].abs().max(stats[2].abs()));
-        percentiles_linear(&mut mean_rear, &pct, &mut stats);
+        smooth::percentiles_at(level, mean_rear, &pct, &mut stats, &mut ws.band);
         let (med_r, max_r) = (stats[1], stats[0].abs().max(stats[2].abs()));
         let duration =
-            crossing_time(time_s, &pos, i0[w], c1) - crossing_time(time_s, &pos, i0[w], c0);
+            crossing_time(time_s, pos, i0[w], c1) - crossing_time(time_s, pos, i0[w], c0);
         out.push([set.curve_length_m / duration, med_f, med_r, max_f, max_r]);
     }
     Ok(out)
 }
 
+/// The filtered coupler segment `seg` seen at a wagon's `len` rows: `seg[off + i]`, rows past
+/// `direct` repeating the record's last one ([`copy_seen`]). A slice of `seg` itself where no
+/// row is clipped (the usual case), else a copy in `buf`.
+#[inline(always)]
+fn seen<'s>(
+    seg: &'s [f64],
+    off: usize,
+    direct: usize,
+    len: usize,
+    buf: &'s mut Vec<f64>,
+) -> &'s [f64] {
+    if direct == len && off + len <= seg.len() {
+        &seg[off..off + len]
+    } else {
+        buf.resize(len, 0.0);
+        copy_seen(seg, off, direct, buf);
+        &buf[..]
+    }
+}
+
 /// `dst[i] = seg[min(off + min(i, direct - 1), seg.len() - 1)]`: the filtered coupler segment
 /// `seg` seen at a wagon's rows (offset `off` into the segment, rows past `direct` repeating
 /// the record's last one), as contiguous copies.
+#[inline(always)]
 fn copy_seen(seg: &[f64], off: usize, direct: usize, dst: &mut [f64]) {
     let n_seg = seg.len();
     let run = direct.min(n_seg.saturating_sub(off)).min(dst.len());
@@ -553,6 +771,7 @@ fn copy_seen(seg: &[f64], off: usize, direct: usize, dst: &mut [f64]) {
 
 /// Time at which the positions `pos` (rows `first_row + i` of `time_s`, clipped to its end)
 /// reach `s_m`, linear between samples; `s_m` lies within `pos` (checked by the caller).
+#[inline(always)]
 fn crossing_time(time_s: &[f64], pos: &[f64], first_row: usize, s_m: f64) -> f64 {
     let k = pos
         .partition_point(|&v| v <= s_m)

@@ -1,6 +1,7 @@
 //! Butterworth low-pass design (scipy's `butter(..., output="sos")`) and zero-phase
 //! forward-backward filtering (scipy's `sosfiltfilt` with its defaults).
 
+use super::simd::{self, SimdLevel};
 use super::{invalid, PostResult};
 
 /// Minimal complex number for the filter design (four operations do not justify a dependency).
@@ -120,24 +121,36 @@ pub fn butter_lowpass_sos(order: usize, cutoff_hz: f64, fs_hz: f64) -> PostResul
     Ok(sos)
 }
 
-/// Signals filtered side by side by [`ZeroPhaseFilter::filter_lanes`]. The recursion of one
-/// signal is a chain of dependent multiply-adds (latency-bound); independent signals
-/// interleaved lane by lane keep the floating-point units busy, ~4x faster than one by one.
+/// Most signals [`ZeroPhaseFilter::filter_lanes`] takes at once.
 pub const LANES: usize = 8;
+
+/// Lanes of one vector of the lockstep passes at `level` (2, 4 doubles: SSE2, AVX2): a block
+/// of signals is padded to a multiple of it.
+#[inline(always)]
+pub(super) fn vector_lanes(level: SimdLevel) -> usize {
+    match level {
+        SimdLevel::Generic => 2,
+        SimdLevel::Avx2 => 4,
+    }
+}
 
 /// Zero-phase (forward-backward) filtering with a cascade of second-order sections, as
 /// `scipy.signal.sosfiltfilt(sos, x)` with its defaults (odd padding of `padlen` samples,
 /// steady-state initial conditions). Holds its scratch buffers; reuse it across signals.
+///
+/// Signals are filtered side by side in a sample-major block (row i holds sample i of every
+/// signal), in lockstep: the recursion of one signal is a chain of dependent multiplies and
+/// adds (latency-bound), and the independent signals of a row fill the vectors and the
+/// floating-point units meanwhile. Every lane does exactly the arithmetic of a lone signal, in
+/// the same order (the same numbers bit for bit).
 #[derive(Clone, Debug)]
 pub struct ZeroPhaseFilter {
     sos: Vec<Sos>,
     /// Steady-state section states for a unit constant input (scipy's `sosfilt_zi`).
     pub(super) zi: Vec<[f64; 2]>,
     padlen: usize,
-    ext1: Vec<[f64; 1]>,
-    ext2: Vec<[f64; 2]>,
-    ext4: Vec<[f64; 4]>,
-    ext: Vec<[f64; LANES]>,
+    /// Sample-major block of [`Self::filter`] / [`Self::filter_lanes`].
+    block: Vec<f64>,
 }
 
 impl ZeroPhaseFilter {
@@ -164,10 +177,7 @@ impl ZeroPhaseFilter {
             sos,
             zi,
             padlen: 3 * ntaps,
-            ext1: Vec::new(),
-            ext2: Vec::new(),
-            ext4: Vec::new(),
-            ext: Vec::new(),
+            block: Vec::new(),
         }
     }
 
@@ -193,111 +203,19 @@ impl ZeroPhaseFilter {
         Ok(())
     }
 
-    /// One pass of the cascade over `buf` (B interleaved signals), in place, in the given
-    /// direction, each lane started from the steady state scaled by its first sample. Every
-    /// lane does exactly the arithmetic of a lone signal (the same numbers bit for bit).
-    fn pass<const B: usize>(sos: &[Sos], zi: &[[f64; 2]], buf: &mut [[f64; B]], forward: bool) {
-        let first = if forward { buf[0] } else { buf[buf.len() - 1] };
-        let mut state: Vec<[[f64; B]; 2]> = zi
-            .iter()
-            .map(|z| {
-                [
-                    std::array::from_fn(|l| z[0] * first[l]),
-                    std::array::from_fn(|l| z[1] * first[l]),
-                ]
-            })
-            .collect();
-        // explicit index loop (not a closure per sample): lets the lanes stay in registers
-        let n = buf.len();
-        for t in 0..n {
-            let idx = if forward { t } else { n - 1 - t };
-            let mut x = buf[idx];
-            for (s, z) in sos.iter().zip(state.iter_mut()) {
-                let [z0, z1] = z;
-                let mut y = [0.0; B];
-                for l in 0..B {
-                    y[l] = s[0] * x[l] + z0[l];
-                    z0[l] = s[1] * x[l] - s[4] * y[l] + z1[l];
-                    z1[l] = s[2] * x[l] - s[5] * y[l];
-                }
-                x = y;
-            }
-            buf[idx] = x;
-        }
-    }
-
-    /// Odd extension of `pad` samples at each end of lane `l` of `ext` (`n` samples of
-    /// `x(l, i)` in the middle). Sample-major, so lanes that are neighbouring columns of a
-    /// row-major record are read from one cache line.
-    fn extend<const B: usize>(
-        ext: &mut Vec<[f64; B]>,
-        n: usize,
-        pad: usize,
-        lanes: usize,
-        x: &impl Fn(usize, usize) -> f64,
-    ) {
-        ext.clear();
-        ext.resize(n + 2 * pad, [0.0; B]);
-        let mut left = [0.0; B];
-        let mut right = [0.0; B];
-        for l in 0..lanes {
-            left[l] = 2.0 * x(l, 0);
-            right[l] = 2.0 * x(l, n - 1);
-        }
-        for i in 0..n {
-            let v = &mut ext[pad + i];
-            for (l, e) in v[..lanes].iter_mut().enumerate() {
-                *e = x(l, i);
-            }
-        }
-        for i in 0..pad {
-            for l in 0..lanes {
-                ext[i][l] = left[l] - ext[2 * pad - i][l];
-                ext[pad + n + i][l] = right[l] - ext[pad + n - 2 - i][l];
-            }
-        }
-    }
-
-    /// [`Self::filter_lanes`] at a lane count `B` (buffer `ext` of that width).
-    fn run_lanes<const B: usize>(
-        sos: &[Sos],
-        zi: &[[f64; 2]],
-        pad: usize,
-        ext: &mut Vec<[f64; B]>,
-        n: usize,
-        lanes: usize,
-        x: &impl Fn(usize, usize) -> f64,
-        out: &mut impl FnMut(usize, usize, f64),
-    ) {
-        Self::extend(ext, n, pad, lanes, x);
-        Self::pass(sos, zi, ext, true);
-        Self::pass(sos, zi, ext, false);
-        for (i, v) in ext[pad..pad + n].iter().enumerate() {
-            for (l, y) in v[..lanes].iter().enumerate() {
-                out(l, i, *y);
-            }
-        }
+    /// Filters the signals of a sample-major `block` in place: `stride` lanes (a multiple of
+    /// `V`) per row, n + 2 [`Self::padlen`] rows, the n samples in rows padlen..padlen + n (the
+    /// other rows are overwritten with the odd extension). `n` > padlen (checked by the
+    /// caller). Lanes past the signals must hold finite values (zeros).
+    #[inline(always)]
+    pub(super) fn filter_block<const V: usize>(&self, block: &mut [f64], stride: usize, n: usize) {
+        filter_block::<V>(&self.sos, &self.zi, self.padlen, block, stride, n);
     }
 
     /// Filters `x` into `out` (same length); `x.len()` must exceed [`Self::padlen`].
     pub fn filter(&mut self, x: &[f64], out: &mut [f64]) -> PostResult<()> {
-        let n = x.len();
-        self.check_len(n)?;
-        assert_eq!(out.len(), n, "output length must match the input");
-        let pad = self.padlen;
-        Self::run_lanes(
-            &self.sos,
-            &self.zi,
-            pad,
-            &mut self.ext1,
-            n,
-            1,
-            &|_, i| x[i],
-            &mut |_, i, v| {
-                out[i] = v;
-            },
-        );
-        Ok(())
+        assert_eq!(out.len(), x.len(), "output length must match the input");
+        self.filter_lanes(x.len(), 1, |_, i| x[i], |_, i, v| out[i] = v)
     }
 
     /// Filters `lanes` (<= [`LANES`]) signals of `n` samples side by side: sample i of signal
@@ -308,19 +226,230 @@ impl ZeroPhaseFilter {
         n: usize,
         lanes: usize,
         x: impl Fn(usize, usize) -> f64,
-        mut out: impl FnMut(usize, usize, f64),
+        out: impl FnMut(usize, usize, f64),
     ) -> PostResult<()> {
         assert!(lanes <= LANES, "at most {LANES} lanes");
         self.check_len(n)?;
-        let (sos, zi, pad) = (&self.sos, &self.zi, self.padlen);
-        // a narrower block for a remainder of few signals: the cost is per lane of the block
-        match lanes {
-            0 => {}
-            1 => Self::run_lanes(sos, zi, pad, &mut self.ext1, n, lanes, &x, &mut out),
-            2 => Self::run_lanes(sos, zi, pad, &mut self.ext2, n, lanes, &x, &mut out),
-            3 | 4 => Self::run_lanes(sos, zi, pad, &mut self.ext4, n, lanes, &x, &mut out),
-            _ => Self::run_lanes(sos, zi, pad, &mut self.ext, n, lanes, &x, &mut out),
+        if lanes == 0 {
+            return Ok(());
         }
+        lanes_at(simd::simd_level(), self, n, lanes, x, out);
         Ok(())
     }
+}
+
+simd::multiversion! {
+    /// [`ZeroPhaseFilter::filter_block`] at `level`'s vector width.
+    pub(super) fn filter_block_at(
+        f: &ZeroPhaseFilter,
+        block: &mut [f64],
+        stride: usize,
+        n: usize,
+    ) -> () = filter_block_body;
+}
+
+#[inline(always)]
+fn filter_block_body(
+    level: SimdLevel,
+    f: &ZeroPhaseFilter,
+    block: &mut [f64],
+    stride: usize,
+    n: usize,
+) {
+    match vector_lanes(level) {
+        4 => f.filter_block::<4>(block, stride, n),
+        _ => f.filter_block::<2>(block, stride, n),
+    }
+}
+
+simd::multiversion! {
+    fn lanes_at<X: Fn(usize, usize) -> f64, O: FnMut(usize, usize, f64)>(
+        f: &mut ZeroPhaseFilter,
+        n: usize,
+        lanes: usize,
+        x: X,
+        out: O,
+    ) -> () = lanes_body;
+}
+
+/// [`ZeroPhaseFilter::filter_lanes`] at `level` (after the checks).
+#[inline(always)]
+fn lanes_body(
+    level: SimdLevel,
+    f: &mut ZeroPhaseFilter,
+    n: usize,
+    lanes: usize,
+    x: impl Fn(usize, usize) -> f64,
+    out: impl FnMut(usize, usize, f64),
+) {
+    match vector_lanes(level) {
+        4 => f.lanes_v::<4>(n, lanes, x, out),
+        _ => f.lanes_v::<2>(n, lanes, x, out),
+    }
+}
+
+impl ZeroPhaseFilter {
+    /// [`Self::filter_lanes`] in a block of `V`-lane vectors.
+    #[inline(always)]
+    fn lanes_v<const V: usize>(
+        &mut self,
+        n: usize,
+        lanes: usize,
+        x: impl Fn(usize, usize) -> f64,
+        mut out: impl FnMut(usize, usize, f64),
+    ) {
+        let stride = lanes.div_ceil(V) * V;
+        let pad = self.padlen;
+        let mut block = std::mem::take(&mut self.block);
+        block.clear();
+        block.resize((n + 2 * pad) * stride, 0.0);
+        for (i, row) in block[pad * stride..]
+            .chunks_exact_mut(stride)
+            .take(n)
+            .enumerate()
+        {
+            for (l, v) in row[..lanes].iter_mut().enumerate() {
+                *v = x(l, i);
+            }
+        }
+        self.filter_block::<V>(&mut block, stride, n);
+        for (i, row) in block[pad * stride..]
+            .chunks_exact(stride)
+            .take(n)
+            .enumerate()
+        {
+            for (l, &v) in row[..lanes].iter().enumerate() {
+                out(l, i, v);
+            }
+        }
+        self.block = block;
+    }
+}
+
+/// [`ZeroPhaseFilter::filter_block`] on the filter's parts.
+#[inline(always)]
+fn filter_block<const V: usize>(
+    sos: &[Sos],
+    zi: &[[f64; 2]],
+    pad: usize,
+    block: &mut [f64],
+    stride: usize,
+    n: usize,
+) {
+    filter_tiles::<V>(sos, zi, pad, block, stride, n);
+}
+
+/// Zero-phase filtering of the signals in the sample-major `block` (n + 2 pad rows of
+/// `stride` lanes): odd extension, then the cascade forward and backward over the whole
+/// block, each section started from its steady state for the pass's first input row.
+///
+/// A section's output depends only on its input sequence, so the cascade may run one section
+/// at a time (the same arithmetic as sample by sample through all sections); it does so on
+/// tiles of `TILE` rows, all sections on a tile before the next, so that a tile stays in L1
+/// (the block does not), and `GROUP` vectors of lanes at a time (their states in registers:
+/// enough independent recursions to hide each one's latency).
+#[inline(always)]
+fn filter_tiles<const V: usize>(
+    sos: &[Sos],
+    zi: &[[f64; 2]],
+    pad: usize,
+    block: &mut [f64],
+    stride: usize,
+    n: usize,
+) {
+    assert!(stride % V == 0 && n > pad && block.len() == (n + 2 * pad) * stride);
+    let rows = n + 2 * pad;
+    // odd extension, scipy's `odd_ext`: 2 x[0] - x[pad - i] before, 2 x[n-1] - x[n-2-i] after
+    // (the mirrored rows all lie inside the signal: n > pad)
+    for i in 0..pad {
+        for l in 0..stride {
+            block[i * stride + l] =
+                2.0 * block[pad * stride + l] - block[(2 * pad - i) * stride + l];
+            block[(pad + n + i) * stride + l] =
+                2.0 * block[(pad + n - 1) * stride + l] - block[(pad + n - 2 - i) * stride + l];
+        }
+    }
+    let n_vec = stride / V;
+    // per section, per vector of lanes: (z0, z1), carried from tile to tile
+    let mut state: Vec<[[f64; V]; 2]> = vec![[[0.0; V]; 2]; sos.len() * n_vec];
+    for forward in [true, false] {
+        let r0 = if forward { 0 } else { rows - 1 };
+        let first = &block[r0 * stride..(r0 + 1) * stride];
+        for (s, z) in zi.iter().zip(state.chunks_exact_mut(n_vec)) {
+            for (v, st) in z.iter_mut().enumerate() {
+                *st = [
+                    std::array::from_fn(|l| s[0] * first[v * V + l]),
+                    std::array::from_fn(|l| s[1] * first[v * V + l]),
+                ];
+            }
+        }
+        let mut t = 0;
+        while t < rows {
+            let tile = TILE.min(rows - t);
+            // rows of this tile: t..t + tile forward, from the end backward
+            let lo = if forward { t } else { rows - t - tile };
+            let rows_tile = &mut block[lo * stride..(lo + tile) * stride];
+            for (sec, st) in sos.iter().zip(state.chunks_exact_mut(n_vec)) {
+                let mut v = 0;
+                while v < n_vec {
+                    let c = (n_vec - v).min(GROUP);
+                    let st = &mut st[v..v + c];
+                    let col = v * V;
+                    match c {
+                        1 => pass::<V, 1>(sec, st, rows_tile, stride, col, forward),
+                        2 => pass::<V, 2>(sec, st, rows_tile, stride, col, forward),
+                        3 => pass::<V, 3>(sec, st, rows_tile, stride, col, forward),
+                        4 => pass::<V, 4>(sec, st, rows_tile, stride, col, forward),
+                        _ => pass::<V, GROUP>(sec, st, rows_tile, stride, col, forward),
+                    }
+                    v += c;
+                }
+            }
+            t += tile;
+        }
+    }
+}
+
+/// Rows of a tile of [`filter_tiles`]: 128 rows of 20 lanes are 20 kB.
+const TILE: usize = 128;
+
+/// Vectors of lanes run through one section together (their states in registers).
+const GROUP: usize = 5;
+
+/// One section over `C` vectors of `V` lanes (columns col..col + C V) of the sample-major
+/// rows `rows` (`stride` values each), in place, in the given direction, from and back into
+/// the states `st` (z0, z1 per vector). Each lane does the arithmetic of a lone signal; the
+/// lanes of a vector share the instructions.
+#[inline(always)]
+fn pass<const V: usize, const C: usize>(
+    s: &Sos,
+    st: &mut [[[f64; V]; 2]],
+    rows: &mut [f64],
+    stride: usize,
+    col: usize,
+    forward: bool,
+) {
+    let mut z: [[[f64; V]; 2]; C] = std::array::from_fn(|c| st[c]);
+    // the coefficients as locals: the compiler cannot tell that the stores to the block leave
+    // them unchanged, and would reload them every row
+    let [b0, b1, b2, _, a1, a2] = *s;
+    // explicit loops, no closure (a closure would be a function of its own, compiled without
+    // the caller's instruction set); C fixed so that all of it unrolls
+    let n = rows.len() / stride;
+    for t in 0..n {
+        let r = if forward { t } else { n - 1 - t };
+        let row = &mut rows[r * stride + col..][..C * V];
+        for (c, [z0, z1]) in z.iter_mut().enumerate() {
+            let x: &mut [f64; V] = (&mut row[c * V..(c + 1) * V]).try_into().expect("V lanes");
+            let v = *x;
+            let mut y = [0.0; V];
+            for l in 0..V {
+                y[l] = b0 * v[l] + z0[l];
+                z0[l] = b1 * v[l] - a1 * y[l] + z1[l];
+                z1[l] = b2 * v[l] - a2 * y[l];
+            }
+            *x = y;
+        }
+    }
+    st[..C].copy_from_slice(&z);
 }

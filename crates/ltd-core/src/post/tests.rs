@@ -444,3 +444,439 @@ fn a_reused_workspace_changes_nothing() {
         assert_eq!(fresh, reused);
     }
 }
+
+// ------------------------------------------------------------------ bit identity (golden)
+
+/// FNV-1a over the bit patterns of `values`: a stable fingerprint of outputs that must not
+/// change by a single bit (datasets already built store them).
+fn fingerprint(values: impl IntoIterator<Item = f64>) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    for v in values {
+        for b in v.to_bits().to_le_bytes() {
+            h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    h
+}
+
+/// Deterministic pseudo-random numbers in [0, 1) (a 64-bit LCG; no dependency).
+struct Lcg(u64);
+
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// A random-ish LTD record of `n_c` couplers (n_c + 1 vehicles 16 m apart, front first)
+/// running at ~22 m/s with uneven steps (some zero, so positions repeat) past the window
+/// [300, 600] m and the curve [350, 550] m, sampled at `fs` Hz in `layout`; the record ends
+/// `tail_s` after the rear vehicle leaves the window (a short tail clips the last wagons'
+/// segments at the record's end). Returns (time, position, force, n_t).
+fn random_record(
+    seed: u64,
+    n_c: usize,
+    fs: f64,
+    tail_s: f64,
+    layout: Layout,
+) -> (Vec<f64>, Vec<f64>, Vec<f64>, usize) {
+    let mut r = Lcg(seed);
+    let n_v = n_c + 1;
+    let x0 = 280.0 + 15.0 * r.next(); // front vehicle's start: vehicle 1 starts before 299 m
+    let reach = 601.0 - (x0 - 16.0 * n_c as f64); // distance the rear vehicle must cover
+    let n_t = ((reach / 20.0 + tail_s) * fs).ceil() as usize | 1; // odd
+    let time: Vec<f64> = (0..n_t).map(|i| i as f64 / fs).collect();
+    let mut x = vec![vec![0.0; n_t]; n_v];
+    for (j, xj) in x.iter_mut().enumerate() {
+        xj[0] = x0 - 16.0 * j as f64 + 0.2 * r.next();
+        for i in 1..n_t {
+            let step = if r.next() < 0.02 {
+                0.0
+            } else {
+                (22.0 + 8.0 * (r.next() - 0.5)) / fs
+            };
+            xj[i] = xj[i - 1] + step;
+        }
+    }
+    let mut f = vec![vec![0.0; n_t]; n_c];
+    for (c, fc) in f.iter_mut().enumerate() {
+        let (a, w, b) = (
+            1e5 * (r.next() - 0.5),
+            0.02 + 0.3 * r.next(),
+            3e4 * r.next(),
+        );
+        for (i, v) in fc.iter_mut().enumerate() {
+            let t = i as f64 / fs;
+            *v = a + 4e4 * (w * t + c as f64).sin() + b * (r.next() - 0.5);
+        }
+    }
+    let (mut pos, mut force) = (Vec::with_capacity(n_t * n_v), Vec::with_capacity(n_t * n_c));
+    match layout {
+        Layout::RowMajor => {
+            for i in 0..n_t {
+                pos.extend(x.iter().map(|xj| xj[i]));
+                force.extend(f.iter().map(|fc| fc[i]));
+            }
+        }
+        Layout::ColMajor => {
+            pos.extend(x.iter().flatten());
+            force.extend(f.iter().flatten());
+        }
+    }
+    (time, pos, force, n_t)
+}
+
+/// Every output of the kernel on a random record (features, check, sample rate), in order.
+fn record_outputs(seed: u64, n_c: usize, fs: f64, tail_s: f64, layout: Layout) -> Vec<f64> {
+    let (time, pos, force, n_t) = random_record(seed, n_c, fs, tail_s, layout);
+    let p = Record::new(&pos, n_t, n_c + 1, layout).unwrap();
+    let f = Record::new(&force, n_t, n_c, layout).unwrap();
+    check_ltd_record(&time, &p, &f).unwrap();
+    let rate = sample_rate_hz(&time).unwrap();
+    let mut out = vec![rate];
+    let mut ws = FeatureWorkspace::default();
+    for set in [
+        FeatureSettings::en14363(300.0, 600.0, 350.0, 200.0),
+        FeatureSettings {
+            grid_step_m: 0.3, // a step that does not divide the window: the two-walk branch
+            ..FeatureSettings::en14363(301.0, 598.7, 350.0, 200.0)
+        },
+    ] {
+        let rows = wagon_features_in(&mut ws, &time, &p, &f, rate, &set).unwrap();
+        out.extend(rows.iter().flatten());
+    }
+    out
+}
+
+/// The random records of the golden test: couplers 1..=40 (every remainder of the filter's
+/// lane blocks), odd lengths, both layouts, 100 Hz, 250 Hz and 30 Hz (no filter).
+fn golden_records() -> Vec<(u64, usize, f64, f64, Layout)> {
+    (1..=40usize)
+        .map(|n_c| {
+            let fs = [100.0, 100.0, 250.0, 30.0][n_c % 4];
+            let layout = if n_c % 3 == 0 {
+                Layout::ColMajor
+            } else {
+                Layout::RowMajor
+            };
+            let tail_s = [0.1, 2.0, 0.6][n_c % 3];
+            (1000 + n_c as u64, n_c, fs, tail_s, layout)
+        })
+        .collect()
+}
+
+/// Percentiles of random arrays (sizes around the end-scan and selection thresholds, ties,
+/// zeros of both signs, values spread over many magnitudes), several percentile lists.
+fn percentile_outputs() -> Vec<f64> {
+    let mut r = Lcg(77);
+    let lists: [&[f64]; 5] = [
+        &[0.15, 50.0, 99.85],
+        &[0.0, 100.0],
+        &[1.0, 10.0, 25.0, 50.0, 75.0, 90.0, 99.0],
+        &[50.0],
+        &[12.5, 12.5, 60.0, 99.85, 100.0],
+    ];
+    let mut out = Vec::new();
+    for n in [
+        1usize, 2, 5, 31, 32, 33, 64, 100, 333, 1000, 1001, 1002, 1005, 4099,
+    ] {
+        for (k, list) in lists.iter().enumerate() {
+            let mut v: Vec<f64> = (0..n)
+                .map(|i| {
+                    let x = (r.next() - 0.5) * 10f64.powi((r.next() * 12.0) as i32 - 3);
+                    match (i + k) % 11 {
+                        0 => 0.0,
+                        1 if k % 2 == 0 => -0.0,
+                        2 => 1.25, // ties
+                        _ => x,
+                    }
+                })
+                .collect();
+            let mut got = vec![0.0; list.len()];
+            percentiles_linear(&mut v, list, &mut got);
+            out.extend(got);
+            // the kernel's case: smooth data of distinct values
+            let mut v: Vec<f64> = (0..n)
+                .map(|i| 1e4 * (i as f64 * 0.013 + k as f64).sin() + r.next())
+                .collect();
+            let mut got = vec![0.0; list.len()];
+            percentiles_linear(&mut v, list, &mut got);
+            out.extend(got);
+        }
+    }
+    out
+}
+
+/// The filter alone and in lanes, at lengths and lane counts of every remainder.
+fn filter_outputs() -> Vec<f64> {
+    let mut out = Vec::new();
+    for fs in [100.0, 250.0] {
+        let mut f = ZeroPhaseFilter::new(butter_lowpass_sos(4, 20.0, fs).unwrap());
+        for n in [16usize, 17, 100, 777, 2048] {
+            let sig = |l: usize, i: usize| {
+                ((i * (l + 3)) as f64 * 0.013).sin() * 1e4 + l as f64 * 100.0 + (i % 7) as f64
+            };
+            for lanes in 1..=LANES {
+                let mut got = vec![0.0; n * lanes];
+                f.filter_lanes(n, lanes, sig, |l, i, v| got[l * n + i] = v)
+                    .unwrap();
+                out.extend(got);
+            }
+            let x: Vec<f64> = (0..n).map(|i| sig(5, i)).collect();
+            let mut y = vec![0.0; n];
+            f.filter(&x, &mut y).unwrap();
+            out.extend(y);
+        }
+    }
+    let mut f = ZeroPhaseFilter::new(butter_lowpass_sos(8, 3.0, 100.0).unwrap());
+    let x: Vec<f64> = (0..1001).map(|i| (i as f64 * 0.07).cos() * 5e3).collect();
+    let mut y = vec![0.0; 1001];
+    f.filter(&x, &mut y).unwrap();
+    out.extend(y);
+    out
+}
+
+/// Time axes for the sample-rate fingerprint: exact and rounded steps, odd and even lengths,
+/// jitter inside and outside the 0.1 % tolerance, too short, not increasing.
+fn time_axes() -> Vec<Vec<f64>> {
+    let mut r = Lcg(99);
+    let mut axes = Vec::new();
+    for (n, fs) in [
+        (2usize, 100.0),
+        (3, 100.0),
+        (6301, 100.0),
+        (6300, 100.0),
+        (1001, 250.0),
+        (4097, 1000.0),
+        (777, 30.0),
+    ] {
+        axes.push((0..n).map(|i| i as f64 / fs).collect::<Vec<f64>>());
+        axes.push((0..n).map(|i| 12.5 + i as f64 * (1.0 / fs)).collect());
+        let mut t = 0.0;
+        axes.push(
+            (0..n)
+                .map(|_| {
+                    let v = t;
+                    t += (1.0 + 8e-4 * (r.next() - 0.5)) / fs;
+                    v
+                })
+                .collect(),
+        );
+        let mut t = 0.0;
+        axes.push(
+            (0..n)
+                .map(|_| {
+                    let v = t;
+                    t += (1.0 + 3e-3 * (r.next() - 0.5)) / fs;
+                    v
+                })
+                .collect(),
+        );
+    }
+    axes.push(vec![0.0]);
+    axes.push(vec![0.0, 0.01, 0.01, 0.03]);
+    axes.push(vec![0.0, 0.01, f64::NAN, 0.03]);
+    // equal steps so large that d + d overflows (the deviation is then infinite: rejected)
+    axes.push(vec![-1.6e308, 0.0, 1.6e308]);
+    axes
+}
+
+/// Every sample-rate answer as numbers: the rate, or -1 / -2 / -3 for the three errors.
+fn rate_outputs() -> Vec<f64> {
+    time_axes()
+        .iter()
+        .map(|t| match sample_rate_hz(t) {
+            Ok(v) => v,
+            Err(e) if e.to_string().contains("at least 2") => -1.0,
+            Err(e) if e.to_string().contains("strictly increasing") => -2.0,
+            Err(e) if e.to_string().contains("uniformly spaced") => -3.0,
+            Err(e) => panic!("{e}"),
+        })
+        .collect()
+}
+
+/// Fingerprints of the outputs of the kernel as it was before the instruction-set dispatch
+/// (commit dc81ef0, generic x86-64 build), on the inputs above: built datasets store these
+/// features, so neither path may move a single bit.
+const GOLDEN_RECORDS: u64 = 0x7a1d889125a2ea13;
+const GOLDEN_PERCENTILES: u64 = 0xc6ee56cc4cff758e;
+const GOLDEN_FILTER: u64 = 0x0a68171946875e80;
+// (the original kernel on the first 31 axes gave 0x86703d71c6314e92; on the last it returns
+// Ok(1 / inf) = 0.0, so the 32 answers give this)
+const GOLDEN_RATE: u64 = 0xb7940530db5f54d2;
+
+/// The levels to test: the generic path and whatever this CPU dispatches to.
+fn levels() -> Vec<SimdLevel> {
+    let mut l = vec![SimdLevel::Generic];
+    if simd_level() != SimdLevel::Generic {
+        l.push(simd_level());
+    }
+    l
+}
+
+#[test]
+fn every_path_reproduces_the_original_outputs_bit_for_bit() {
+    for level in levels() {
+        with_simd_level(level, || {
+            let rec: Vec<f64> = golden_records()
+                .into_iter()
+                .flat_map(|(s, n, fs, tail, l)| record_outputs(s, n, fs, tail, l))
+                .collect();
+            assert_eq!(rec.len(), 8240);
+            assert_eq!(fingerprint(rec), GOLDEN_RECORDS, "{level:?}: features");
+            let pct = percentile_outputs();
+            assert_eq!(
+                fingerprint(pct),
+                GOLDEN_PERCENTILES,
+                "{level:?}: percentiles"
+            );
+            let filt = filter_outputs();
+            assert_eq!(fingerprint(filt), GOLDEN_FILTER, "{level:?}: filter");
+            assert_eq!(
+                fingerprint(rate_outputs()),
+                GOLDEN_RATE,
+                "{level:?}: sample rate"
+            );
+        });
+    }
+}
+
+#[test]
+fn dispatched_and_generic_paths_agree_on_random_records() {
+    // value by value (the fingerprint test says that, this one says where)
+    for (seed, n_c, fs, tail, layout) in golden_records() {
+        let want = with_simd_level(SimdLevel::Generic, || {
+            record_outputs(seed, n_c, fs, tail, layout)
+        });
+        let got = record_outputs(seed, n_c, fs, tail, layout);
+        for (i, (a, b)) in want.iter().zip(&got).enumerate() {
+            assert_eq!(
+                a.to_bits(),
+                b.to_bits(),
+                "{n_c} couplers, value {i}: {a} vs {b}"
+            );
+        }
+    }
+}
+
+/// The paper's train through a single curve (R = 600 m, E = 0.10 m, twist 0.001, 200 m,
+/// grade 0.005, 800 m tangents) at 20 m/s: a real LTD record (100 Hz).
+fn paper_run() -> crate::LtdOutput {
+    let track = crate::Track::single_curve(&crate::SingleCurve {
+        radius_m: 600.0,
+        superelevation_m: 0.10,
+        twist: 0.001,
+        curve_length_m: 200.0,
+        grade: 0.005,
+        right_hand: true,
+        tangent_length_m: 800.0,
+    })
+    .unwrap();
+    crate::simulate(
+        &crate::Consist::paper_default(),
+        &track,
+        crate::SpeedReference::Constant(20.0),
+        &crate::SimOptions::default(),
+    )
+    .unwrap()
+}
+
+#[test]
+fn dispatched_and_generic_paths_agree_on_a_real_ltd_run() {
+    let out = paper_run();
+    let (n_t, n_v) = (out.n_t(), out.n_vehicles);
+    let p = Record::new(&out.position_m, n_t, n_v, Layout::RowMajor).unwrap();
+    let f = Record::new(&out.coupler_force_n, n_t, n_v - 1, Layout::RowMajor).unwrap();
+    // the window of `railtwin.window.assessment_window` and the full curve
+    let set = FeatureSettings::en14363(750.0, 1250.0, 900.0, 200.0);
+    let run = || {
+        check_ltd_record(&out.time_s, &p, &f).unwrap();
+        let fs = sample_rate_hz(&out.time_s).unwrap();
+        let mut ws = FeatureWorkspace::default();
+        let rows = wagon_features_in(&mut ws, &out.time_s, &p, &f, fs, &set).unwrap();
+        // a reused workspace gives the same again
+        let again = wagon_features_in(&mut ws, &out.time_s, &p, &f, fs, &set).unwrap();
+        assert_eq!(rows, again);
+        let mut v = vec![fs];
+        v.extend(rows.iter().flatten());
+        v
+    };
+    let want = with_simd_level(SimdLevel::Generic, run);
+    let got = run();
+    assert_eq!(want.len(), 1 + 5 * (n_v - 1));
+    for (i, (a, b)) in want.iter().zip(&got).enumerate() {
+        assert_eq!(a.to_bits(), b.to_bits(), "value {i}: {a} vs {b}");
+    }
+}
+
+#[test]
+fn check_rejects_and_accepts_the_same_records_on_every_path() {
+    let (time, pos, force, n_t, n_v) = constant_run(Layout::RowMajor);
+    let msg = |time: &[f64], pos: &[f64], force: &[f64], layout: Layout| {
+        let p = Record::new(pos, n_t, n_v, layout).unwrap();
+        let f = Record::new(force, n_t, n_v - 1, layout).unwrap();
+        check_ltd_record(time, &p, &f).err().map(|e| e.to_string())
+    };
+    for level in levels() {
+        with_simd_level(level, || {
+            assert_eq!(msg(&time, &pos, &force, Layout::RowMajor), None);
+            let mut t = time.clone();
+            t[17] = f64::NAN;
+            assert_eq!(
+                msg(&t, &pos, &force, Layout::RowMajor).as_deref(),
+                Some("LTD result time contains 1 NaN or infinite value(s)")
+            );
+            let mut p = pos.clone();
+            p[3 * n_v + 1] = f64::INFINITY;
+            p[4001 * n_v + 4] = f64::NAN;
+            assert_eq!(
+                msg(&time, &p, &force, Layout::RowMajor).as_deref(),
+                Some("LTD result position contains 2 NaN or infinite value(s)")
+            );
+            let mut f = force.clone();
+            f[5 * (n_v - 1)] = f64::NEG_INFINITY;
+            assert_eq!(
+                msg(&time, &pos, &f, Layout::RowMajor).as_deref(),
+                Some("LTD result coupler_force contains 1 NaN or infinite value(s)")
+            );
+            let mut p = pos.clone();
+            p[2500 * n_v + 2] -= 1.0;
+            assert_eq!(
+                msg(&time, &p, &force, Layout::RowMajor).as_deref(),
+                Some("LTD result position is not monotonic (a vehicle moves back)")
+            );
+            // large finite values whose sums overflow are still finite values
+            let big_p = vec![1e308; n_t * n_v];
+            let big_f: Vec<f64> = (0..n_t * (n_v - 1))
+                .map(|k| if k % 3 == 0 { -1.7e308 } else { 1.7e308 })
+                .collect();
+            assert_eq!(msg(&time, &big_p, &big_f, Layout::RowMajor), None);
+            assert_eq!(msg(&time, &big_p, &big_f, Layout::ColMajor), None);
+            let mut big_f = big_f;
+            big_f[n_t] = f64::NAN;
+            assert_eq!(
+                msg(&time, &big_p, &big_f, Layout::RowMajor).as_deref(),
+                Some("LTD result coupler_force contains 1 NaN or infinite value(s)")
+            );
+        });
+    }
+}
+
+#[test]
+fn a_pinned_level_is_clipped_to_the_cpu_and_restored() {
+    let cpu = simd_level();
+    assert_eq!(
+        with_simd_level(SimdLevel::Generic, simd_level),
+        SimdLevel::Generic
+    );
+    assert_eq!(with_simd_level(SimdLevel::Avx2, simd_level), cpu);
+    let nested = with_simd_level(SimdLevel::Generic, || {
+        with_simd_level(SimdLevel::Avx2, simd_level)
+    });
+    assert_eq!(nested, cpu);
+    assert_eq!(simd_level(), cpu);
+}
