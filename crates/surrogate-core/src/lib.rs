@@ -451,7 +451,8 @@ fn block_body(s: &IsoRbfSurrogate, ws: &mut Workspace) {
     }
 }
 
-/// The block evaluation for the widest instruction set the CPU has. Wider vectors only change
+/// The block evaluation for the widest instruction set the CPU has (AVX-512 target features
+/// need Rust 1.89, the workspace's rust-version). Wider vectors only change
 /// how many lanes run at once; no fused multiply-add is enabled, so every lane does the same
 /// IEEE operations and the results are the same on every machine.
 mod dispatch {

@@ -9,7 +9,7 @@
 //!
 //! AVX-512 is left out: a throughput test on an AVX-512 machine gave only ~15 % more doubles
 //! per second than AVX2 (1.6 vs 2.7 vector instructions per cycle), its auto-vectorised code
-//! here came out worse, and enabling `avx512f` needs Rust 1.89 (the workspace declares 1.80).
+//! here came out worse.
 //!
 //! Why the results are unchanged bit for bit: every vectorised loop applies IEEE-754 double
 //! operations (add, sub, mul, div, compare, min/max) lane by lane, each lane doing exactly the
