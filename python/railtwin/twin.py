@@ -343,22 +343,17 @@ class DigitalTwin:
         radius = float(feats[0, 0]) if len(feats) else float("nan")  # FEATURE_COLUMNS[0]
         lim = self._limits(_axle_load(ltd_result, axle_load_n), radius)
         util = np.abs(pred) / lim
-        out = Assessment(
-            vehicles=np.arange(1, len(x) + 1),
-            input_names=self.input_names,
-            output_names=self.output_names,
-            features=x,
-            prediction=pred,
-            std=std,
-            limits=lim,
-            utilisation=util,
-            p_exceed=exceedance_probability(pred, std, lim),
-            exceeded=util > 1.0,
-            in_range=~outside,
-            training_distance=dist,
-            extrapolated=far,
-            std_kind=self.std_kind,
-            feature_spec=self.spec,
+        out = self._assessment(
+            x,
+            pred,
+            std,
+            lim,
+            util,
+            exceedance_probability(pred, std, lim),
+            util > 1.0,
+            outside,
+            dist,
+            far,
         )
         t3 = time.perf_counter()
         self.last_timings = {
@@ -368,6 +363,38 @@ class DigitalTwin:
             "total_s": t3 - t0,
         }
         return out
+
+    def _assessment(
+        self,
+        x: np.ndarray,
+        pred: np.ndarray,
+        std: np.ndarray,
+        lim: np.ndarray,
+        util: np.ndarray,
+        p_exceed: np.ndarray,
+        exceeded: np.ndarray,
+        outside: np.ndarray,
+        dist: np.ndarray,
+        far: np.ndarray,
+    ) -> Assessment:
+        """The :class:`Assessment` of both engines' arrays."""
+        return Assessment(
+            vehicles=np.arange(1, len(x) + 1),
+            input_names=self.input_names,
+            output_names=self.output_names,
+            features=x,
+            prediction=pred,
+            std=std,
+            limits=lim,
+            utilisation=util,
+            p_exceed=p_exceed,
+            exceeded=exceeded,
+            in_range=~outside,
+            training_distance=dist,
+            extrapolated=far,
+            std_kind=self.std_kind,
+            feature_spec=self.spec,
+        )
 
     def _geometry(self, track: Any) -> _Geometry:
         """The window and curve of ``track`` (kept for the last track: a twin follows the
@@ -383,7 +410,6 @@ class DigitalTwin:
             window=(win.start_m, win.end_m),
             curve=(curve["_start_m"], curve["curve_length_m"]),
             curve_row=tuple(float(curve[c]) for c in FEATURE_COLUMNS[:4]),
-            window_end_m=win.end_m,
         )
         self._geometry_of = (track, geom)
         return geom
@@ -412,23 +438,7 @@ class DigitalTwin:
             distance_threshold=self.distance_factor * spacing,
             check=not record_verified(ltd_result),
         )
-        out = Assessment(
-            vehicles=np.arange(1, len(x) + 1),
-            input_names=self.input_names,
-            output_names=self.output_names,
-            features=x,
-            prediction=pred,
-            std=std,
-            limits=lim,
-            utilisation=util,
-            p_exceed=p_exc,
-            exceeded=exceeded,
-            in_range=~outside,
-            training_distance=dist,
-            extrapolated=far,
-            std_kind=self.std_kind,
-            feature_spec=self.spec,
-        )
+        out = self._assessment(x, pred, std, lim, util, p_exc, exceeded, outside, dist, far)
         total = time.perf_counter() - t0
         self.last_timings = {
             "features_s": math.nan,
@@ -447,7 +457,6 @@ class _Geometry:
     window: tuple[float, float]
     curve: tuple[float, float]
     curve_row: tuple[float, ...]
-    window_end_m: float
 
 
 def _axle_load(ltd_result: Any, axle_load_n: float | None) -> float:
