@@ -58,7 +58,7 @@ impl<'a> Poll<'a> {
             return false;
         };
         self.steps += 1;
-        if self.steps % STEPS_PER_CLOCK_READ != 0 || self.last.elapsed() < POLL_INTERVAL {
+        if !self.steps.is_multiple_of(STEPS_PER_CLOCK_READ) || self.last.elapsed() < POLL_INTERVAL {
             return false;
         }
         self.last = Instant::now();

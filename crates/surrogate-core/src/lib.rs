@@ -333,7 +333,7 @@ impl IsoRbfSurrogate {
 
     /// [`Self::predict`] with the scratch buffers of `ws`.
     pub fn predict_in(&self, ws: &mut Workspace, raw: &[f64]) -> SurrogateResult<Prediction> {
-        if raw.len() % self.d_raw != 0 {
+        if !raw.len().is_multiple_of(self.d_raw) {
             return invalid(format!(
                 "inputs of {} values are not rows of {} inputs",
                 raw.len(),

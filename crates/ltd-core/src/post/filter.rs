@@ -53,7 +53,7 @@ pub const MAX_FILTER_ORDER: usize = 32;
 /// as second-order sections (the design of `scipy.signal.butter(order, cutoff_hz, fs=fs_hz,
 /// output="sos")`). Requires 0 < cutoff < fs / 2.
 pub fn butter_lowpass_sos(order: usize, cutoff_hz: f64, fs_hz: f64) -> PostResult<Vec<Sos>> {
-    if order == 0 || order % 2 != 0 {
+    if order == 0 || !order.is_multiple_of(2) {
         return invalid(format!(
             "filter order must be even and positive, got {order}"
         ));
@@ -357,7 +357,7 @@ fn filter_tiles<const V: usize>(
     stride: usize,
     n: usize,
 ) {
-    assert!(stride % V == 0 && n > pad && block.len() == (n + 2 * pad) * stride);
+    assert!(stride.is_multiple_of(V) && n > pad && block.len() == (n + 2 * pad) * stride);
     let rows = n + 2 * pad;
     // odd extension, scipy's `odd_ext`: 2 x[0] - x[pad - i] before, 2 x[n-1] - x[n-2-i] after
     // (the mirrored rows all lie inside the signal: n > pad)

@@ -295,7 +295,8 @@ fn constant_run(layout: Layout) -> (Vec<f64>, Vec<f64>, Vec<f64>, usize, usize) 
     let n_t = 6000;
     let time: Vec<f64> = (0..n_t).map(|i| i as f64 / fs).collect();
     let x = |i: usize, j: usize| 100.0 + v * time[i] - 16.0 * j as f64;
-    let f = |_: usize, c: usize| 1e4 * (c as f64 + 1.0) * if c % 2 == 0 { 1.0 } else { -1.0 };
+    let f =
+        |_: usize, c: usize| 1e4 * (c as f64 + 1.0) * if c.is_multiple_of(2) { 1.0 } else { -1.0 };
     let (mut pos, mut force) = (Vec::new(), Vec::new());
     match layout {
         Layout::RowMajor => {

@@ -556,7 +556,7 @@ fn secondary_minimum(g: &[f64], j0: usize, h: f64, ridge_min_m: f64) -> Option<u
         if ridge < g[j] + ridge_min_m {
             continue;
         }
-        if best.map_or(true, |(_, gb)| g[j] < gb) {
+        if best.is_none_or(|(_, gb)| g[j] < gb) {
             best = Some((j, g[j]));
         }
     }

@@ -584,7 +584,7 @@ pub fn simulate(
             );
             break;
         }
-        if out.steps % n_sub == 0 && st.q[X] >= record_from && sums.n > 0 {
+        if out.steps.is_multiple_of(n_sub) && st.q[X] >= record_from && sums.n > 0 {
             if out.time_s.len() >= n_max {
                 return Err(WagonError::InvalidInput(format!(
                     "the output reached the memory budget of {:.0} MB ({} samples at output_rate = {} Hz) at \
