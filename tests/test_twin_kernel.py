@@ -129,3 +129,16 @@ def test_the_kernel_refuses_bad_inputs(run, tmp_path_factory):
     mean, std, outside, dist = kernel.predict(feats)
     assert mean.shape == std.shape == (len(feats), len(OUTPUT_COLUMNS))
     assert outside.shape == feats.shape and dist.shape == (len(feats),)
+
+
+def test_a_stalled_run_is_reported_as_a_stall_by_the_native_engine(run, tmp_path_factory):
+    from railtwin.errors import SimulationError
+
+    _, feats = run
+    twin = _fit("lssvm", "paper", feats, tmp_path_factory)
+    steep = railtwin.Track.single_curve(600.0, 0.1, 0.001, 200.0, 0.1)  # 100 per mille
+    with pytest.warns(RuntimeWarning):
+        ltd = railtwin.ltd.simulate(railtwin.Consist.paper_default(), steep, 20.0)
+    assert ltd.stop_reason == "stalled"
+    with pytest.raises(SimulationError, match="the train stalled at t = "):
+        twin.assess(ltd, steep)
