@@ -36,7 +36,7 @@ fn flat<'a>(a: &'a ArrayView2<'a, f64>) -> (Cow<'a, [f64]>, Layout) {
     }
 }
 
-fn slice1<'a>(a: &'a PyReadonlyArray1<'_, f64>) -> Cow<'a, [f64]> {
+pub(crate) fn slice1<'a>(a: &'a PyReadonlyArray1<'_, f64>) -> Cow<'a, [f64]> {
     match a.as_slice() {
         Ok(s) => Cow::Borrowed(s),
         Err(_) => Cow::Owned(a.as_array().iter().copied().collect()),

@@ -238,11 +238,7 @@ impl PyTwinKernel {
                 curve_length_m: curve.1,
                 ..self.processing.clone()
             };
-            let t = time.as_array();
-            let t: Vec<f64> = match t.as_slice() {
-                Some(s) => s.to_vec(),
-                None => t.iter().copied().collect(),
-            };
+            let t = crate::post::slice1(&time); // borrowed unless strided
             let rows = crate::post::kernel_rows(
                 py,
                 &t,
