@@ -60,6 +60,57 @@ def test_malformed_sections():
         railtwin.Track.from_sections([])
 
 
+TANGENT = {"kind": "tangent", "length_m": 100.0}
+
+
+@pytest.mark.parametrize(
+    ("sections", "message"),
+    [
+        # NaN and the infinities reach the core's validation, which names the value
+        ([TANGENT, {"kind": "tangent", "length_m": float("nan")}], "section 1 length_m.*NaN"),
+        ([{"kind": "tangent", "length_m": 50.0, "grade": float("inf")}], "section 0 grade"),
+        # the bad section is named by its index, the problem on one line
+        ([TANGENT, TANGENT, {"kind": "tangent"}], "section 2: missing field `length_m`$"),
+        ([TANGENT, {**TANGENT, "grades": 0.01}], "section 1: unknown field `grades`"),
+        ([{"kind": "tangent", "length_m": "100"}], "section 0: invalid type: string"),
+        ([TANGENT, 3], "section 1: invalid type: integer"),
+        ([{"kind": "tangent", "length_m": None}], r"sections\[0\].length_m must be a number"),
+        ({"kind": "tangent", "length_m": 100.0}, "must be a list of dicts, got dict"),
+        ("tangent", "must be a list of dicts, got str"),
+    ],
+)
+def test_bad_sections_are_named(sections, message):
+    with pytest.raises(InvalidInputError, match=message) as info:
+        railtwin.Track.from_sections(sections)
+    assert "\n" not in str(info.value)
+
+
+def test_sections_take_ints_tuples_and_numpy_floats():
+    ref = railtwin.Track.from_sections(
+        [
+            TANGENT,
+            {
+                "kind": "circular",
+                "length_m": 50.0,
+                "curvature_start_per_m": 0.002,
+                "curvature_end_per_m": 0.002,
+            },
+        ]
+    )
+    alt = railtwin.Track.from_sections(
+        (
+            {"kind": "tangent", "length_m": 100},
+            {
+                "kind": "circular",
+                "length_m": np.float64(50.0),
+                "curvature_start_per_m": 0.002,
+                "curvature_end_per_m": np.float64(0.002),
+            },
+        )
+    )
+    assert alt.sections() == ref.sections()
+
+
 def _track_file(tmp_path, text):
     f = tmp_path / "track.toml"
     f.write_text(text)

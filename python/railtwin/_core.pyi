@@ -451,6 +451,8 @@ class TwinKernel:
         npt.NDArray[np.bool_],
         npt.NDArray[np.float64],
     ]: ...
+    # (features (n_w, 9), mean, std, utilisation, p_exceed (n_w, m), exceeded (n_w, m) bool,
+    # in_range (n_w, 9) bool, distance (n_w,), extrapolated (n_w,) bool)
     def assess(
         self,
         time: npt.NDArray[np.float64],
@@ -460,7 +462,7 @@ class TwinKernel:
         window: tuple[float, float],
         curve: tuple[float, float],
         curve_row: tuple[float, ...],
-        limits: npt.NDArray[np.float64] | list[float],
+        limits: npt.NDArray[np.float64],
         distance_threshold: float,
         sample_rate_hz: float | None = None,
         check: bool = True,

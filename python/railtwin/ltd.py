@@ -146,7 +146,7 @@ class LtdResult:
             and v[0] is self.time
             and v[1] is self.position
             and v[2] is self.coupler_force
-            and not any(a.flags.writeable for a in v)
+            and not (v[0].flags.writeable or v[1].flags.writeable or v[2].flags.writeable)
         )
 
     @property

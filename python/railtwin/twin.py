@@ -27,10 +27,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from railtwin._core import Consist
 from railtwin.chain import FeatureSpec, feature_matrix, spec_of_model
 from railtwin.columns import FEATURE_COLUMNS, OUTPUT_COLUMNS
 from railtwin.constants import GRAVITY_MPS2
 from railtwin.errors import InvalidInputError
+from railtwin.features import _check_not_stalled, _ltd_arrays, record_verified
 
 #: Central predictive interval drawn around the utilisation (plots).
 BAND_LEVEL = 0.90
@@ -212,6 +214,10 @@ class DigitalTwin:
         self.last_timings: dict[str, float] = {}
         self._limits_cache: dict[tuple[float, float], np.ndarray] = {}
         self._geometry_of: tuple[Any, _Geometry] | None = None
+        # the last consist (frozen, so its identity fixes its masses) and its axle load, N
+        self._axle_of: tuple[Any, float] | None = None
+        # the wagon numbers 1..n of an assessment, read-only and shared, per n
+        self._vehicles: dict[int, np.ndarray] = {}
         self._kernel = _native_kernel(surrogate, self.spec) if self._identity_order else None
 
     @property
@@ -341,7 +347,7 @@ class DigitalTwin:
             outside, dist, far = self._flags(x)
         t2 = time.perf_counter()
         radius = float(feats[0, 0]) if len(feats) else float("nan")  # FEATURE_COLUMNS[0]
-        lim = self._limits(_axle_load(ltd_result, axle_load_n), radius)
+        lim = self._limits(self._axle_load(ltd_result, axle_load_n), radius)
         util = np.abs(pred) / lim
         out = self._assessment(
             x,
@@ -351,7 +357,7 @@ class DigitalTwin:
             util,
             exceedance_probability(pred, std, lim),
             util > 1.0,
-            outside,
+            ~outside,
             dist,
             far,
         )
@@ -373,13 +379,19 @@ class DigitalTwin:
         util: np.ndarray,
         p_exceed: np.ndarray,
         exceeded: np.ndarray,
-        outside: np.ndarray,
+        in_range: np.ndarray,
         dist: np.ndarray,
         far: np.ndarray,
     ) -> Assessment:
         """The :class:`Assessment` of both engines' arrays."""
+        n = len(x)
+        vehicles = self._vehicles.get(n)
+        if vehicles is None:
+            vehicles = np.arange(1, n + 1)
+            vehicles.flags.writeable = False  # shared by every assessment of n wagons
+            self._vehicles[n] = vehicles
         return Assessment(
-            vehicles=np.arange(1, len(x) + 1),
+            vehicles=vehicles,
             input_names=self.input_names,
             output_names=self.output_names,
             features=x,
@@ -389,7 +401,7 @@ class DigitalTwin:
             utilisation=util,
             p_exceed=p_exceed,
             exceeded=exceeded,
-            in_range=~outside,
+            in_range=in_range,
             training_distance=dist,
             extrapolated=far,
             std_kind=self.std_kind,
@@ -417,17 +429,25 @@ class DigitalTwin:
     def _assess_native(
         self, kernel: Any, ltd_result: Any, track: Any, axle_load_n: float | None
     ) -> Assessment:
-        """:meth:`assess` in one compiled call (:class:`railtwin._core.TwinKernel`)."""
-        from railtwin.features import _check_not_stalled, _ltd_arrays, record_verified
+        """:meth:`assess` in one compiled call (:class:`railtwin._core.TwinKernel`).
 
+        Right after an LTD run every cache is cold, and each Python or numpy call here costs
+        tens of microseconds (about 1 % of the run for a handful): so the LTD's own verified
+        arrays go to the kernel as they are, the axle load, limits, geometry and wagon numbers
+        are kept from the last run, and the kernel returns the assessment's arrays ready."""
         t0 = time.perf_counter()
         geom = self._geometry(track)
-        time_s, position, force = _ltd_arrays(ltd_result)
+        verified = record_verified(ltd_result)
+        if verified:  # the LTD's read-only float64 arrays, of the right shapes by construction
+            time_s = ltd_result.time
+            position = ltd_result.position
+            force = ltd_result.coupler_force
+        else:
+            time_s, position, force = _ltd_arrays(ltd_result)
         if getattr(ltd_result, "stop_reason", None) == "stalled":
             _check_not_stalled(ltd_result, position, time_s, self.spec.window(track))
-        lim = self._limits(_axle_load(ltd_result, axle_load_n), geom.curve_row[0])
-        spacing = float(self.surrogate.nn_distance_["p50"])
-        x, pred, std, util, p_exc, exceeded, outside, dist, far = kernel.assess(
+        lim = self._limits(self._axle_load(ltd_result, axle_load_n), geom.curve_row[0])
+        x, pred, std, util, p_exc, exceeded, in_range, dist, far = kernel.assess(
             time_s,
             position,
             force,
@@ -435,10 +455,10 @@ class DigitalTwin:
             curve=geom.curve,
             curve_row=geom.curve_row,
             limits=lim,
-            distance_threshold=self.distance_factor * spacing,
-            check=not record_verified(ltd_result),
+            distance_threshold=self.distance_factor * self._spacing,
+            check=not verified,
         )
-        out = self._assessment(x, pred, std, lim, util, p_exc, exceeded, outside, dist, far)
+        out = self._assessment(x, pred, std, lim, util, p_exc, exceeded, in_range, dist, far)
         total = time.perf_counter() - t0
         self.last_timings = {
             "features_s": math.nan,
@@ -447,6 +467,25 @@ class DigitalTwin:
             "total_s": total,
         }
         return out
+
+    @cached_property
+    def _spacing(self) -> float:
+        """The median nearest-neighbour distance of the training inputs (fitted state)."""
+        return float(self.surrogate.nn_distance_["p50"])
+
+    def _axle_load(self, ltd_result: Any, axle_load_n: float | None) -> float:
+        """:func:`_axle_load`, kept for the last consist (a frozen object: the same object has
+        the same masses)."""
+        if axle_load_n is not None:
+            return float(axle_load_n)
+        consist = getattr(ltd_result, "consist", None)
+        kept = self._axle_of
+        if kept is not None and kept[0] is consist:
+            return kept[1]
+        load = _axle_load(ltd_result, None)
+        if isinstance(consist, Consist):  # frozen (anything else may change: not kept)
+            self._axle_of = (consist, load)
+        return load
 
 
 @dataclass(frozen=True)

@@ -91,7 +91,7 @@ class Wagon:
     @property
     def parameters(self) -> dict[str, Any]:
         """All parameters as a nested dict (a copy), SI units as named."""
-        return dict(self._native.parameters())
+        return self._native.parameters()  # a fresh dict on every call
 
     def with_parameters(self, **sections: dict[str, Any]) -> Wagon:
         """A copy with some values changed, e.g. ``with_parameters(carbody={"half_mass_kg": 30e3})``.

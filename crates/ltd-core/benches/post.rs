@@ -75,6 +75,22 @@ fn bench(c: &mut Criterion) {
         std::hint::black_box(wagon_features_in(&mut ws, time, &pos, &force, fs, &set).unwrap());
     };
     let (t_feat, t_feat_g) = both(&mut features);
+    // the kernel as the twin meets it: right after another LTD run, which has evicted the
+    // workspace and most of the record from the caches (best of alternating runs)
+    let mut ws_cold = FeatureWorkspace::default();
+    let t_cold = (0..40)
+        .map(|_| {
+            let fresh = run();
+            let pos = Record::new(&fresh.position_m, n_t, n_v, Layout::RowMajor).unwrap();
+            let force =
+                Record::new(&fresh.coupler_force_n, n_t, n_v - 1, Layout::RowMajor).unwrap();
+            let start = std::time::Instant::now();
+            std::hint::black_box(
+                wagon_features_in(&mut ws_cold, &fresh.time_s, &pos, &force, fs, &set).unwrap(),
+            );
+            start.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min);
     let (t_check, t_check_g) = both(|| check_ltd_record(time, &pos, &force).unwrap());
     let (t_fs, t_fs_g) = both(|| {
         std::hint::black_box(sample_rate_hz(std::hint::black_box(time)).unwrap());
@@ -86,7 +102,8 @@ fn bench(c: &mut Criterion) {
          {:<18} {:>10.1} {:>10.1} {:>6.2}x\n\
          {:<18} {:>10.1} {:>10.1} {:>6.2}x\n\
          {:<18} {:>10.1} {:>10.1} {:>6.2}x\n\
-         kernel + check + sample rate = {:.2} % of the LTD run ({:?}; {:.2} % generic)",
+         kernel + check + sample rate = {:.2} % of the LTD run ({:?}; {:.2} % generic)\n\
+         wagon_features_in right after an LTD run (best of 40): {:.1} us = {:.2} % of the run",
         t_ltd * 1e3,
         "best of 2000, us",
         format!("{:?}", simd_level()),
@@ -107,6 +124,8 @@ fn bench(c: &mut Criterion) {
         100.0 * (t_feat + t_check + t_fs) / t_ltd,
         simd_level(),
         100.0 * (t_feat_g + t_check_g + t_fs_g) / t_ltd,
+        us(t_cold),
+        100.0 * t_cold / t_ltd,
     );
 
     let mut g = c.benchmark_group("post_paper_19_vehicles");

@@ -3,6 +3,7 @@
 #![allow(unsafe_code)] // PyO3's macros expand to unsafe FFI glue.
 
 mod contact;
+mod convert;
 mod error;
 mod ltd;
 mod post;

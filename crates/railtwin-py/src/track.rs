@@ -10,6 +10,10 @@ const _: () = assert!(DEFAULT_TANGENT_LENGTH_M == 800.0);
 use numpy::{IntoPyArray, PyArrayDyn, PyReadonlyArrayDyn};
 use pyo3::prelude::*;
 
+use pyo3::types::{PyList, PyTuple};
+use serde::Deserialize;
+
+use crate::convert::{py_to_value, value_to_py};
 use crate::error::{invalid_input, ltd_error};
 
 /// A railway line: curvature, cant and grade along the distance s (m).
@@ -88,23 +92,38 @@ impl PyTrack {
     /// "circular"), `length_m`, `curvature_start_per_m`, `curvature_end_per_m`, `cant_start_m`,
     /// `cant_end_m`, `grade`; missing values are 0).
     #[staticmethod]
-    fn from_sections(py: Python<'_>, sections: &Bound<'_, PyAny>) -> PyResult<Self> {
-        let json: String = py
-            .import("json")?
-            .call_method1("dumps", (sections,))
-            .map_err(|e| invalid_input(format!("sections are not plain data: {e}")))?
-            .extract()?;
-        let secs: Vec<Section> = serde_json::from_str(&json)
-            .map_err(|e| invalid_input(format!("malformed track sections: {e}")))?;
+    fn from_sections(sections: &Bound<'_, PyAny>) -> PyResult<Self> {
+        if !(sections.is_instance_of::<PyList>() || sections.is_instance_of::<PyTuple>()) {
+            return Err(invalid_input(format!(
+                "sections must be a list of dicts, got {}",
+                sections.get_type().name()?
+            )));
+        }
+        let toml::Value::Array(items) = py_to_value(sections, "sections")? else {
+            unreachable!("a list or tuple converts to an array")
+        };
+        // one section at a time, so that the message names the bad one
+        let secs = items
+            .into_iter()
+            .enumerate()
+            .map(|(i, item)| {
+                Section::deserialize(item).map_err(|e| {
+                    invalid_input(format!(
+                        "malformed track section {i}: {}",
+                        e.to_string().trim_end().replace('\n', " ")
+                    ))
+                })
+            })
+            .collect::<PyResult<Vec<Section>>>()?;
         let t = Track::from_sections(secs).map_err(ltd_error)?;
         Ok(Self { inner: Arc::new(t) })
     }
 
     /// The sections as a list of dicts (the input of `from_sections`).
     fn sections<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let json = serde_json::to_string(self.inner.sections())
+        let value = toml::Value::try_from(self.inner.sections())
             .map_err(|e| invalid_input(e.to_string()))?;
-        py.import("json")?.call_method1("loads", (json,))
+        value_to_py(py, &value)
     }
 
     /// Start of each section along the track, m.

@@ -207,7 +207,9 @@ impl PyTwinKernel {
     /// wagon (the 4 curve values `curve_row` of the track, then the feature kernel's 5 over the
     /// window with the model's processing settings), the prediction, and its verdict against
     /// `limits` (m,). Returns (features (n_w, 9), mean, std, utilisation, p_exceed, exceeded
-    /// (n_w, m), outside (n_w, 9), distance (n_w,), extrapolated (n_w,)).
+    /// (n_w, m), in_range (n_w, 9), distance (n_w,), extrapolated (n_w,)): the arrays of
+    /// `railtwin.twin.Assessment` as they are, so that nothing is left to compute in Python
+    /// (right after an LTD run every numpy call there meets cold caches).
     #[pyo3(signature = (time, position, coupler_force, *, window, curve, curve_row, limits,
         distance_threshold, sample_rate_hz=None, check=true))]
     fn assess<'py>(
@@ -219,7 +221,7 @@ impl PyTwinKernel {
         window: (f64, f64),
         curve: (f64, f64),
         curve_row: [f64; 4],
-        limits: Vec<f64>,
+        limits: PyReadonlyArray1<'py, f64>,
         distance_threshold: f64,
         sample_rate_hz: Option<f64>,
         check: bool,
@@ -256,7 +258,8 @@ impl PyTwinKernel {
             }
             let p = self.run(py, &features)?;
             let lim = Limits {
-                limit: limits,
+                // (a numpy array read as a sequence would make a Python float of each value)
+                limit: limits.as_array().to_vec(),
                 distance_threshold,
             };
             let v = p.verdict(&lim).map_err(surrogate_error)?;
@@ -270,7 +273,7 @@ impl PyTwinKernel {
                     array2(py, v.utilisation, n, m)?.into_any(),
                     array2(py, v.p_exceed, n, m)?.into_any(),
                     array2(py, v.exceeded, n, m)?.into_any(),
-                    array2(py, p.outside, n, 9)?.into_any(),
+                    array2(py, p.outside.iter().map(|&o| !o).collect(), n, 9)?.into_any(),
                     p.distance.into_pyarray(py).into_any(),
                     v.extrapolated.into_pyarray(py).into_any(),
                 ],
