@@ -16,6 +16,7 @@ railtwin = pytest.importorskip("railtwin._core") and __import__("railtwin")
 from railtwin import features as feat
 from railtwin.chain import FeatureSpec, feature_matrix
 from railtwin.columns import FEATURE_COLUMNS, OUTPUT_COLUMNS
+from railtwin.constants import GRAVITY_MPS2
 from railtwin.errors import InvalidInputError
 from railtwin.surrogate import MultiOutputSurrogate
 from railtwin.twin import DigitalTwin
@@ -142,3 +143,29 @@ def test_a_stalled_run_is_reported_as_a_stall_by_the_native_engine(run, tmp_path
     assert ltd.stop_reason == "stalled"
     with pytest.raises(SimulationError, match="the train stalled at t = "):
         twin.assess(ltd, steep)
+
+
+def test_the_axle_load_follows_the_consist_of_each_run(run, tmp_path_factory):
+    """The twin keeps the last consist's axle load; a run of another train (lighter wagons)
+    between two runs of the first gets its own limits, and the first gets its own back."""
+    ltd, feats = run
+    twin = _fit("lssvm", "paper", feats, tmp_path_factory)
+    light = railtwin.ltd.simulate(railtwin.Consist.freight(wagon_mass=60000.0), TRACK, 20.0)
+    radius = float(feats[0, 0])
+
+    def expected(mass_kg: float) -> np.ndarray:
+        lim = railtwin.en14363.limits(mass_kg * GRAVITY_MPS2 / 4.0, radius_m=radius)
+        return np.array([lim[c].value for c in twin.output_names])
+
+    for result, mass in ((ltd, 90000.0), (light, 60000.0), (ltd, 90000.0)):
+        masses = np.asarray(result.consist.masses)[1:]
+        assert np.all(masses == mass)
+        got = twin.assess(result, TRACK)
+        np.testing.assert_allclose(got.limits, expected(mass), rtol=1e-12)
+    # an explicit axle load wins over the kept one
+    forced = twin.assess(ltd, TRACK, axle_load_n=150e3)
+    np.testing.assert_allclose(
+        forced.limits,
+        [railtwin.en14363.limits(150e3, radius_m=radius)[c].value for c in twin.output_names],
+        rtol=1e-12,
+    )
