@@ -8,8 +8,9 @@
 //! 1. the input transform (the raw inputs, or with [`Transform::Physics`] also 1/R, ln R and the
 //!    unbalanced acceleration) and the standardisation;
 //! 2. the squared distances to the L training points, once for all outputs; outputs that share
-//!    a kernel width share one kernel row ([`exp_nonpositive_slice`]); points go in blocks with
-//!    the vector along the points, so no sum is split across vector lanes;
+//!    a kernel width share its kernel values ([`exp_nonpositive`]), summed into their dual sums
+//!    as they are computed; points go in blocks with the vector along the points (8 lanes, the
+//!    last block of a call 2 or 4 when that holds it), so no sum is split across vector lanes;
 //! 3. the outputs in physical units, their constant residual std, the per-input range flags and
 //!    the distance to the nearest training point;
 //! 4. optionally ([`Limits`]) the EN 14363 utilisation, the exceedance probability
@@ -102,7 +103,7 @@ struct Group {
     gamma: f64,
     /// Training rows with a non-zero coefficient in any of the group's outputs (None: all).
     rows: Option<Vec<usize>>,
-    /// Dual coefficients, one contiguous run per output: (outs.len(), rows).
+    /// Dual coefficients, the group's outputs of one training row together: (rows, outs.len()).
     coef: Vec<f64>,
     /// Output columns of the group.
     outs: Vec<usize>,
@@ -275,7 +276,7 @@ impl IsoRbfSurrogate {
                             None => r,
                             Some(rs) => rs.binary_search(&r).expect("row in the union"),
                         };
-                        coef[c * n_rows + at] += a;
+                        coef[at * outs.len() + c] += a;
                     }
                 }
                 Group {
@@ -333,6 +334,17 @@ impl IsoRbfSurrogate {
 
     /// [`Self::predict`] with the scratch buffers of `ws`.
     pub fn predict_in(&self, ws: &mut Workspace, raw: &[f64]) -> SurrogateResult<Prediction> {
+        self.predict_at(dispatch::level(), ws, raw)
+    }
+
+    /// [`Self::predict_in`] with the block code of instruction-set `level` (lowered to what
+    /// the CPU has), so that the tests can compare the levels.
+    fn predict_at(
+        &self,
+        level: u8,
+        ws: &mut Workspace,
+        raw: &[f64],
+    ) -> SurrogateResult<Prediction> {
         if !raw.len().is_multiple_of(self.d_raw) {
             return invalid(format!(
                 "inputs of {} values are not rows of {} inputs",
@@ -352,15 +364,16 @@ impl IsoRbfSurrogate {
             distance: vec![0.0; n],
         };
         let mut z = vec![0.0; self.d];
-        ws.z.resize(self.d, [0.0; LANES]);
-        ws.d2.resize(self.l, [0.0; LANES]);
-        ws.k.resize(self.l, [0.0; LANES]);
-        ws.out.resize(self.m, [0.0; LANES]);
+        ws.z.resize(self.d * LANES, 0.0);
+        ws.d2.resize(self.l * LANES, 0.0);
+        ws.out.resize(self.m * LANES, 0.0);
+        let widest_group = self.groups.iter().map(|g| g.outs.len()).max().unwrap_or(0);
+        ws.acc.resize(widest_group * LANES, 0.0);
         for start in (0..n).step_by(LANES) {
             let b = (n - start).min(LANES);
-            for zk in ws.z.iter_mut() {
-                *zk = [0.0; LANES]; // padding lanes of a partial block: ignored
-            }
+            let lanes = block_lanes(b);
+            // padding lanes of a partial block: evaluated, ignored
+            ws.z[..self.d * lanes].fill(0.0);
             for p in 0..b {
                 let i = start + p;
                 let row = &raw[i * self.d_raw..(i + 1) * self.d_raw];
@@ -369,15 +382,19 @@ impl IsoRbfSurrogate {
                 }
                 self.transform.apply(row, &mut z)?;
                 for (k, &zk) in z.iter().enumerate() {
-                    ws.z[k][p] = (zk - self.feature_mean[k]) / self.feature_scale[k];
+                    ws.z[k * lanes + p] = (zk - self.feature_mean[k]) / self.feature_scale[k];
                 }
             }
-            dispatch::block(self, ws);
+            match lanes {
+                2 => dispatch::block::<2>(level, self, ws),
+                4 => dispatch::block::<4>(level, self, ws),
+                _ => dispatch::block::<LANES>(level, self, ws),
+            }
             for p in 0..b {
                 let i = start + p;
                 pred.distance[i] = ws.min_d2[p].sqrt();
                 for j in 0..self.m {
-                    let y = ws.out[j][p];
+                    let y = ws.out[j * lanes + p];
                     pred.mean[i * self.m + j] =
                         (y + self.intercept[j]) * self.output_scale[j] + self.output_mean[j];
                     pred.std[i * self.m + j] = self.residual_std[j] * self.output_scale[j];
@@ -388,65 +405,128 @@ impl IsoRbfSurrogate {
     }
 }
 
-/// Points evaluated together, one vector register of them on AVX-512: every array below holds
-/// a block's points along its last, fixed-size axis.
+/// Points evaluated together at most, one vector register of them on AVX-512: the block
+/// buffers hold a block's points along their last, fixed-size axis.
 const LANES: usize = 8;
 
-/// The evaluation of one block of [`LANES`] points, compiled once per instruction set in
-/// [`dispatch`]. Every loop is elementwise along the points, with no reduction across lanes, so
-/// the compiler vectorises it at the full register width and each point's sums run in the same
-/// order on every machine:
+/// Lanes of a block of `points` points (<= [`LANES`]): the last block of a call is narrowed
+/// to 2 or 4 lanes when that holds its points, so that it does not pay for 8 (the twin's 18
+/// wagons are 8 + 8 + 2). Each lane is computed on its own, so a point's bits do not depend on
+/// the width of its block.
+fn block_lanes(points: usize) -> usize {
+    match points {
+        0..=2 => 2,
+        3..=4 => 4,
+        _ => LANES,
+    }
+}
+
+/// The evaluation of one block of `L` points, compiled once per instruction set (and per `L`)
+/// in [`dispatch`]. Every loop is elementwise along the points, with no reduction across lanes,
+/// so the compiler vectorises it at the full register width and each point's sums run in the
+/// same order on every machine:
 ///
-/// - `ws.z` (d): the standardised features;
-/// - `ws.d2` (l): squared distances to each training point, their minimum in `ws.min_d2`;
-/// - per kernel width, `ws.k` (rows) its kernel values, then each of its outputs' dual sums
-///   into `ws.out` (m): the standardised outputs less their intercept.
+/// - `ws.z` (d, L): the standardised features;
+/// - `ws.d2` (l, L): squared distances to each training point, their minimum in `ws.min_d2`;
+/// - per kernel width, training row by training row, the row's kernel values and at once
+///   their terms of each of the width's outputs' dual sums, in `ws.acc` (outputs of the width,
+///   L), then into `ws.out` (m, L): the standardised outputs less their intercept.
+///
+/// Why the kernel values are not first stored for all rows: the dual sums are chains of
+/// dependent additions (one per output and lane); summed in a pass of their own they run at
+/// the adder's latency, while next to the exponentials of the following rows they come free.
 #[inline(always)]
-fn block_body(s: &IsoRbfSurrogate, ws: &mut Workspace) {
+fn block_body<const L: usize>(s: &IsoRbfSurrogate, ws: &mut Workspace) {
     let (l, d) = (s.l, s.d);
-    let z = &ws.z[..d];
-    let d2 = &mut ws.d2[..l];
-    let mut min_d2 = [f64::INFINITY; LANES];
+    let (z, _) = ws.z[..d * L].as_chunks::<L>();
+    let (d2, _) = ws.d2[..l * L].as_chunks_mut::<L>();
+    let mut min_d2 = [f64::INFINITY; L];
     for (t, row) in s.train.chunks_exact(d).zip(d2.iter_mut()) {
-        let mut acc = [0.0; LANES];
+        let mut acc = [0.0; L];
         for (&tf, zf) in t.iter().zip(z) {
-            for i in 0..LANES {
+            for i in 0..L {
                 let diff = zf[i] - tf;
                 acc[i] += diff * diff;
             }
         }
-        for i in 0..LANES {
+        for i in 0..L {
             min_d2[i] = min_d2[i].min(acc[i]);
         }
         *row = acc;
     }
-    ws.min_d2 = min_d2;
+    ws.min_d2[..L].copy_from_slice(&min_d2);
+    let d2 = &*d2;
+    let (out, _) = ws.out[..s.m * L].as_chunks_mut::<L>();
     for g in &s.groups {
-        let n_rows = g.rows.as_ref().map_or(l, Vec::len);
-        let k = &mut ws.k[..n_rows];
-        // one flat, elementwise pass: the kernel value of each (training point, lane)
-        match &g.rows {
-            None => {
-                for (kv, &dv) in k.as_flattened_mut().iter_mut().zip(d2.as_flattened()) {
-                    *kv = exp_nonpositive(g.gamma * dv);
-                }
-            }
-            Some(rows) => {
-                for (kv, &r) in k.iter_mut().zip(rows) {
-                    for (x, &dv) in kv.iter_mut().zip(&d2[r]) {
-                        *x = exp_nonpositive(g.gamma * dv);
-                    }
-                }
+        let acc = &mut ws.acc[..g.outs.len() * L];
+        // the usual few outputs per width with their sums in registers, more through memory
+        match g.outs.len() {
+            1 => group_sums::<L, 1>(g, d2, acc),
+            2 => group_sums::<L, 2>(g, d2, acc),
+            3 => group_sums::<L, 3>(g, d2, acc),
+            4 => group_sums::<L, 4>(g, d2, acc),
+            _ => group_sums_any::<L>(g, d2, acc),
+        }
+        for (&j, a) in g.outs.iter().zip(acc.as_chunks::<L>().0) {
+            out[j] = *a;
+        }
+    }
+}
+
+/// One training row's terms of a width group's dual sums: `sums[c] += coef[c] k` for the
+/// kernel values k = exp(gamma d2) of a block's points. (A function, not a closure: closures
+/// are not inlined into the `#[target_feature]` callers for sure, and compiled on their own
+/// they lose the callers' instruction set.)
+#[inline(always)]
+fn add_kernel_row<const L: usize>(gamma: f64, d2: &[f64; L], coef: &[f64], sums: &mut [[f64; L]]) {
+    let mut k = [0.0; L];
+    for i in 0..L {
+        k[i] = exp_nonpositive(gamma * d2[i]);
+    }
+    for (sum, &a) in sums.iter_mut().zip(coef) {
+        for i in 0..L {
+            sum[i] += k[i] * a;
+        }
+    }
+}
+
+/// The dual sums of a width group of `C` outputs into `acc` ((C, L)): per output and lane
+/// the sum over the group's rows, in row order, of coefficient times kernel value.
+#[inline(always)]
+fn group_sums<const L: usize, const C: usize>(g: &Group, d2: &[[f64; L]], acc: &mut [f64]) {
+    let mut sums = [[0.0; L]; C];
+    let (coef_rows, _) = g.coef.as_chunks::<C>();
+    match &g.rows {
+        None => {
+            for (dv, coef) in d2.iter().zip(coef_rows) {
+                add_kernel_row(g.gamma, dv, coef, &mut sums);
             }
         }
-        for (c, &j) in g.outs.iter().enumerate() {
-            let mut acc = [0.0; LANES];
-            for (kv, &a) in k.iter().zip(&g.coef[c * n_rows..(c + 1) * n_rows]) {
-                for i in 0..LANES {
-                    acc[i] += kv[i] * a;
-                }
+        Some(rows) => {
+            for (&r, coef) in rows.iter().zip(coef_rows) {
+                add_kernel_row(g.gamma, &d2[r], coef, &mut sums);
             }
-            ws.out[j] = acc;
+        }
+    }
+    acc.copy_from_slice(sums.as_flattened());
+}
+
+/// [`group_sums`] for any number of outputs, the running sums in `acc` itself.
+#[inline(always)]
+fn group_sums_any<const L: usize>(g: &Group, d2: &[[f64; L]], acc: &mut [f64]) {
+    let (sums, _) = acc.as_chunks_mut::<L>();
+    sums.fill([0.0; L]);
+    let coef_rows = g.coef.chunks_exact(g.outs.len());
+    match &g.rows {
+        None => {
+            for (dv, coef) in d2.iter().zip(coef_rows) {
+                add_kernel_row(g.gamma, dv, coef, sums);
+            }
+        }
+        Some(rows) => {
+            for (&r, coef) in rows.iter().zip(coef_rows) {
+                add_kernel_row(g.gamma, &d2[r], coef, sums);
+            }
         }
     }
 }
@@ -458,28 +538,59 @@ fn block_body(s: &IsoRbfSurrogate, ws: &mut Workspace) {
 mod dispatch {
     use super::{block_body, IsoRbfSurrogate, Workspace};
 
+    /// Instruction-set levels of the block code: the generic build (SSE2 on x86_64), AVX2 and
+    /// AVX-512.
+    pub(super) const GENERIC: u8 = 0;
+    pub(super) const AVX2: u8 = 1;
+    pub(super) const AVX512: u8 = 2;
+
+    /// The highest level the CPU has.
     #[cfg(target_arch = "x86_64")]
-    #[allow(unsafe_code)]
-    pub(super) fn block(s: &IsoRbfSurrogate, ws: &mut Workspace) {
+    fn supported() -> u8 {
+        use std::sync::OnceLock;
+        static SUPPORTED: OnceLock<u8> = OnceLock::new();
+        *SUPPORTED.get_or_init(|| {
+            if is_x86_feature_detected!("avx512f") {
+                AVX512
+            } else if is_x86_feature_detected!("avx2") {
+                AVX2
+            } else {
+                GENERIC
+            }
+        })
+    }
+
+    #[cfg(not(target_arch = "x86_64"))]
+    fn supported() -> u8 {
+        GENERIC
+    }
+
+    /// The level the predictions use: the highest the CPU has, or the generic code when the
+    /// environment sets `RAILTWIN_NO_SIMD`.
+    pub(super) fn level() -> u8 {
         use std::sync::OnceLock;
         static LEVEL: OnceLock<u8> = OnceLock::new();
-        let level = *LEVEL.get_or_init(|| {
+        *LEVEL.get_or_init(|| {
             if std::env::var_os("RAILTWIN_NO_SIMD").is_some() {
-                0
-            } else if is_x86_feature_detected!("avx512f") {
-                2
-            } else if is_x86_feature_detected!("avx2") {
-                1
+                GENERIC
             } else {
-                0
+                supported()
             }
-        });
-        // SAFETY: each branch runs only where the CPU reports the features it was compiled for.
+        })
+    }
+
+    /// The block of `L` lanes with the code of `level`, lowered to the highest level the CPU
+    /// has.
+    #[cfg(target_arch = "x86_64")]
+    #[allow(unsafe_code)]
+    pub(super) fn block<const L: usize>(level: u8, s: &IsoRbfSurrogate, ws: &mut Workspace) {
+        // SAFETY: each branch runs only where the CPU reports the features it was compiled for
+        // (`supported` asks the CPU).
         unsafe {
-            match level {
-                2 => block_avx512(s, ws),
-                1 => block_avx2(s, ws),
-                _ => block_body(s, ws),
+            match level.min(supported()) {
+                AVX512 => block_avx512::<L>(s, ws),
+                AVX2 => block_avx2::<L>(s, ws),
+                _ => block_body::<L>(s, ws),
             }
         }
     }
@@ -487,31 +598,36 @@ mod dispatch {
     #[cfg(target_arch = "x86_64")]
     #[allow(unsafe_code)]
     #[target_feature(enable = "avx512f")]
-    unsafe fn block_avx512(s: &IsoRbfSurrogate, ws: &mut Workspace) {
-        block_body(s, ws)
+    unsafe fn block_avx512<const L: usize>(s: &IsoRbfSurrogate, ws: &mut Workspace) {
+        block_body::<L>(s, ws)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[allow(unsafe_code)]
     #[target_feature(enable = "avx2")]
-    unsafe fn block_avx2(s: &IsoRbfSurrogate, ws: &mut Workspace) {
-        block_body(s, ws)
+    unsafe fn block_avx2<const L: usize>(s: &IsoRbfSurrogate, ws: &mut Workspace) {
+        block_body::<L>(s, ws)
     }
 
     #[cfg(not(target_arch = "x86_64"))]
-    pub(super) fn block(s: &IsoRbfSurrogate, ws: &mut Workspace) {
-        block_body(s, ws)
+    pub(super) fn block<const L: usize>(_level: u8, s: &IsoRbfSurrogate, ws: &mut Workspace) {
+        block_body::<L>(s, ws)
     }
 }
 
 /// Scratch buffers of [`IsoRbfSurrogate::predict_in`], kept between calls.
 #[derive(Clone, Debug, Default)]
 pub struct Workspace {
-    z: Vec<[f64; LANES]>,
-    d2: Vec<[f64; LANES]>,
-    k: Vec<[f64; LANES]>,
+    /// A block's standardised features, (d, lanes) row-major.
+    z: Vec<f64>,
+    /// Its squared distances to the training points, (l, lanes).
+    d2: Vec<f64>,
+    /// Running dual sums of one width group's outputs, (outputs of the group, lanes).
+    acc: Vec<f64>,
+    /// Smallest squared distance of each point (the first `lanes` entries).
     min_d2: [f64; LANES],
-    out: Vec<[f64; LANES]>,
+    /// Standardised outputs less their intercept, (m, lanes).
+    out: Vec<f64>,
 }
 
 /// Predictions for n points (row-major arrays).

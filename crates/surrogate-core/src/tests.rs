@@ -118,9 +118,20 @@ fn naive(
 
 #[test]
 fn predictions_equal_the_term_by_term_model() {
-    for transform in [Transform::Paper, physics()] {
-        let (s, outputs, train, scaling) = model(transform.clone(), 150, 20, 8);
-        assert_eq!(s.n_widths(), 8);
+    // 20 outputs on 8 widths: groups of 2 and 3 outputs; on 5: of 4; on 2: of 10 (beyond the
+    // sums held in registers); on 1: of all 20; 3 outputs on 3 widths: one output each, the
+    // third on a sparse subset of the rows
+    for (transform, m, widths) in [
+        (Transform::Paper, 20, 8),
+        (physics(), 20, 8),
+        (physics(), 20, 5),
+        (physics(), 20, 2),
+        (Transform::Paper, 20, 1),
+        (physics(), 3, 3),
+    ] {
+        let (s, outputs, train, scaling) = model(transform.clone(), 150, m, widths);
+        assert_eq!(s.n_widths(), widths);
+        assert_eq!(s.groups.iter().any(|g| g.rows.is_some()), m == 3);
         let raw = raw_points(18);
         let p = s.predict(&raw).unwrap();
         let (mean, dist) = naive(&transform, &outputs, &train, &scaling, &raw);
@@ -136,39 +147,106 @@ fn predictions_equal_the_term_by_term_model() {
     }
 }
 
+/// The means and distances of `raw`'s points, as bits.
+fn prediction_bits(p: &Prediction) -> (Vec<u64>, Vec<u64>) {
+    (
+        p.mean.iter().map(|v| v.to_bits()).collect(),
+        p.distance.iter().map(|v| v.to_bits()).collect(),
+    )
+}
+
 #[test]
 fn every_instruction_set_gives_the_same_bits() {
     let (s, ..) = model(physics(), 203, 20, 5); // 203: a remainder in every chunked loop
-    let raw = raw_points(70); // two blocks, the second partial
-    let mut ws = Workspace::default();
-    let dispatched = s.predict_in(&mut ws, &raw).unwrap();
-    // the last (partial) block again, through the generic body
-    let mut z = vec![0.0; s.d];
-    for zk in ws.z.iter_mut() {
-        *zk = [0.0; LANES];
-    }
-    for p in 0..6 {
-        let row = &raw[(64 + p) * D_RAW..(65 + p) * D_RAW];
-        s.transform.apply(row, &mut z).unwrap();
-        for (k, &zk) in z.iter().enumerate() {
-            ws.z[k][p] = (zk - s.feature_mean[k]) / s.feature_scale[k];
+                                                // two blocks, the second of 6 points (8 lanes), of 4 (4 lanes) and of 2 (2 lanes)
+    for (n, lanes) in [(70, 8), (68, 4), (66, 2)] {
+        let raw = raw_points(n);
+        let mut ws = Workspace::default();
+        let dispatched = s.predict_in(&mut ws, &raw).unwrap();
+        // the last (partial) block again, through the generic body
+        let b = n - 64;
+        assert_eq!(block_lanes(b), lanes);
+        let mut z = vec![0.0; s.d];
+        ws.z.fill(0.0);
+        for p in 0..b {
+            let row = &raw[(64 + p) * D_RAW..(65 + p) * D_RAW];
+            s.transform.apply(row, &mut z).unwrap();
+            for (k, &zk) in z.iter().enumerate() {
+                ws.z[k * lanes + p] = (zk - s.feature_mean[k]) / s.feature_scale[k];
+            }
+        }
+        match lanes {
+            2 => block_body::<2>(&s, &mut ws),
+            4 => block_body::<4>(&s, &mut ws),
+            _ => block_body::<8>(&s, &mut ws),
+        }
+        for p in 0..b {
+            let i = 64 + p;
+            assert_eq!(
+                dispatched.distance[i].to_bits(),
+                ws.min_d2[p].sqrt().to_bits()
+            );
+            for j in 0..s.m {
+                let y =
+                    (ws.out[j * lanes + p] + s.intercept[j]) * s.output_scale[j] + s.output_mean[j];
+                assert_eq!(
+                    dispatched.mean[i * s.m + j].to_bits(),
+                    y.to_bits(),
+                    "{n} points: point {i} output {j}"
+                );
+            }
         }
     }
-    block_body(&s, &mut ws);
-    for p in 0..6 {
-        let i = 64 + p;
-        assert_eq!(
-            dispatched.distance[i].to_bits(),
-            ws.min_d2[p].sqrt().to_bits()
-        );
-        for j in 0..s.m {
-            let y = (ws.out[j][p] + s.intercept[j]) * s.output_scale[j] + s.output_mean[j];
+}
+
+#[test]
+fn every_instruction_set_level_gives_the_same_bits() {
+    // on a CPU without AVX-512 (or AVX2) the higher levels run the next lower code, and the
+    // comparison holds trivially for them
+    let (s, ..) = model(physics(), 203, 20, 5);
+    let mut ws = Workspace::default();
+    for n in [1, 2, 3, 5, 8, 18, 20, 70] {
+        let raw = raw_points(n);
+        let generic = s.predict_at(dispatch::GENERIC, &mut ws, &raw).unwrap();
+        for level in [dispatch::AVX2, dispatch::AVX512] {
+            let p = s.predict_at(level, &mut ws, &raw).unwrap();
             assert_eq!(
-                dispatched.mean[i * s.m + j].to_bits(),
-                y.to_bits(),
-                "point {i} output {j}"
+                prediction_bits(&p),
+                prediction_bits(&generic),
+                "{n} points, level {level}"
             );
         }
+    }
+}
+
+#[test]
+fn a_point_gives_the_same_bits_in_a_full_and_in_a_narrow_block() {
+    let (s, ..) = model(physics(), 203, 20, 5);
+    let raw = raw_points(20);
+    let rows = |from: usize, to: usize| raw[from * D_RAW..to * D_RAW].to_vec();
+    let point = |p: &Prediction, i: usize| {
+        let (mean, dist) = prediction_bits(p);
+        (mean[i * s.m..(i + 1) * s.m].to_vec(), dist[i])
+    };
+    let mut ws = Workspace::default();
+    // points 0..8 in a full block each time; 16, 17 in a 2-lane block of 18 points and in a
+    // 4-lane one of 20 points; 16..20 alone (4 lanes) and one by one (2 lanes)
+    let all18 = s.predict_in(&mut ws, &rows(0, 18)).unwrap();
+    let all20 = s.predict_in(&mut ws, &rows(0, 20)).unwrap();
+    let full = s.predict_in(&mut ws, &rows(12, 20)).unwrap(); // 16..20 at lanes 4..8
+    let tail = s.predict_in(&mut ws, &rows(16, 20)).unwrap();
+    for i in 16..20 {
+        let want = point(&full, i - 12);
+        if i < 18 {
+            assert_eq!(point(&all18, i), want, "point {i} of 18");
+        }
+        assert_eq!(point(&all20, i), want, "point {i} of 20");
+        assert_eq!(point(&tail, i - 16), want, "point {i} of 4");
+        let one = s.predict_in(&mut ws, &rows(i, i + 1)).unwrap();
+        assert_eq!(point(&one, 0), want, "point {i} alone");
+    }
+    for i in 0..8 {
+        assert_eq!(point(&all18, i), point(&all20, i));
     }
 }
 
