@@ -306,7 +306,22 @@ const INV_FACT_4: f64 = 1.0 / 24.0;
 /// EXP_FLOOR_ARG (the kernel arguments -d^2 / (2 sigma^2) are never positive); NaN stays NaN.
 #[inline(always)]
 pub fn exp_nonpositive(x: f64) -> f64 {
-    let x = x.clamp(EXP_FLOOR_ARG, 0.0);
+    exp_in_range(x.clamp(EXP_FLOOR_ARG, 0.0))
+}
+
+/// [`exp_nonpositive`] of an argument that is never positive, such as a kernel argument
+/// gamma d^2 with gamma < 0 <= d^2: the same bits for every x <= 0 (and NaN), with one
+/// comparison fewer per value (some 5 % of the kernel loop).
+#[inline(always)]
+pub(crate) fn exp_nonpositive_arg(x: f64) -> f64 {
+    debug_assert!(x <= 0.0 || x.is_nan(), "positive kernel argument {x}");
+    // a comparison, not f64::max, so that NaN stays NaN as in `clamp`
+    exp_in_range(if x < EXP_FLOOR_ARG { EXP_FLOOR_ARG } else { x })
+}
+
+/// exp(x) for x in [EXP_FLOOR_ARG, 0] or NaN.
+#[inline(always)]
+fn exp_in_range(x: f64) -> f64 {
     // n = round(256 x / ln 2) in [-261 486, 0], held in the low mantissa bits of t
     let t = x * TABLE_LEN_LOG2E + SHIFT;
     let nf = t - SHIFT;
@@ -486,6 +501,29 @@ mod tests {
             exp_nonpositive(f64::NEG_INFINITY),
             exp_nonpositive(EXP_FLOOR_ARG)
         );
+    }
+
+    #[test]
+    fn the_kernel_form_is_the_clamped_form() {
+        for i in 0..=100_000 {
+            let x = -1e-3 * (i as f64).powi(2) / 7.0; // 0 down to -1429, past the floor
+            assert_eq!(
+                exp_nonpositive_arg(x).to_bits(),
+                exp_nonpositive(x).to_bits()
+            );
+        }
+        for x in [
+            -0.0,
+            f64::NEG_INFINITY,
+            EXP_FLOOR_ARG,
+            EXP_FLOOR_ARG.next_down(),
+        ] {
+            assert_eq!(
+                exp_nonpositive_arg(x).to_bits(),
+                exp_nonpositive(x).to_bits()
+            );
+        }
+        assert!(exp_nonpositive_arg(f64::NAN).is_nan());
     }
 
     #[test]

@@ -109,6 +109,24 @@ struct Group {
     outs: Vec<usize>,
 }
 
+/// Up to [`LANES`] width groups over all training rows side by side, one group per lane, for
+/// the few points of a call's last block: one point's kernel values of 8 widths fill a vector
+/// that 2 points on 8 lanes would leave three-quarters empty.
+#[derive(Clone, Debug)]
+struct GroupPack {
+    /// -1 / (2 sigma^2) of each lane's group (0 on lanes without a group: ignored).
+    gamma: [f64; LANES],
+    /// Output slots: the output column of each lane's group in the slot, [`NO_OUTPUT`] where
+    /// the group has fewer outputs.
+    outs: Vec<[usize; LANES]>,
+    /// Dual coefficients per training row, output slot and lane: (l, outs.len(), LANES), the
+    /// group's own row coefficients, 0 where the slot has no output.
+    coef: Vec<f64>,
+}
+
+/// An output slot of a [`GroupPack`] lane that holds no output.
+const NO_OUTPUT: usize = usize::MAX;
+
 /// A fitted multi-output isotropic-RBF surrogate (LS-SVM or SVR): y_j(x) = b_j + sum_l a_jl
 /// exp(-|z - z_l|^2 / (2 sigma_j^2)) on standardised features z, then scaled back.
 #[derive(Clone, Debug)]
@@ -134,6 +152,8 @@ pub struct IsoRbfSurrogate {
     /// Standardised training features, row-major (l, d).
     train: Vec<f64>,
     groups: Vec<Group>,
+    /// The groups over all rows (`rows` None), [`LANES`] to a pack.
+    packs: Vec<GroupPack>,
 }
 
 /// The fitted arrays of one output (standardised units).
@@ -286,6 +306,27 @@ impl IsoRbfSurrogate {
                     outs,
                 }
             })
+            .collect::<Vec<Group>>();
+        let dense: Vec<&Group> = groups.iter().filter(|g| g.rows.is_none()).collect();
+        let packs = dense
+            .chunks(LANES)
+            .map(|pack| {
+                let slots = pack.iter().map(|g| g.outs.len()).max().unwrap_or(0);
+                let mut gamma = [0.0; LANES];
+                let mut outs = vec![[NO_OUTPUT; LANES]; slots];
+                let mut coef = vec![0.0; l * slots * LANES];
+                for (lane, g) in pack.iter().enumerate() {
+                    gamma[lane] = g.gamma;
+                    let n_outs = g.outs.len();
+                    for (c, &j) in g.outs.iter().enumerate() {
+                        outs[c][lane] = j;
+                        for r in 0..l {
+                            coef[(r * slots + c) * LANES + lane] = g.coef[r * n_outs + c];
+                        }
+                    }
+                }
+                GroupPack { gamma, outs, coef }
+            })
             .collect();
         Ok(Self {
             d_raw,
@@ -303,6 +344,7 @@ impl IsoRbfSurrogate {
             intercept: outputs.iter().map(|o| o.intercept).collect(),
             train: train.to_vec(),
             groups,
+            packs,
         })
     }
 
@@ -324,6 +366,15 @@ impl IsoRbfSurrogate {
     /// Number of distinct kernel widths (one kernel row each per point).
     pub fn n_widths(&self) -> usize {
         self.groups.len()
+    }
+
+    /// Whether the `points` of a block of `lanes` go through the [`GroupPack`]s: when that
+    /// computes no more kernel values (empty lanes included) than the width groups would, on
+    /// vectors of [`LANES`] where a narrow block has narrower ones. Only for the last block of
+    /// a call: a full block of [`LANES`] points leaves no lane empty.
+    fn packs_pay(&self, lanes: usize, points: usize) -> bool {
+        let dense = self.groups.iter().filter(|g| g.rows.is_none()).count();
+        points < LANES && points * self.packs.len() * LANES <= dense * lanes
     }
 
     /// Predictions for the `n` points of `raw` ((n, n_inputs) row-major, physical units).
@@ -367,8 +418,8 @@ impl IsoRbfSurrogate {
         ws.z.resize(self.d * LANES, 0.0);
         ws.d2.resize(self.l * LANES, 0.0);
         ws.out.resize(self.m * LANES, 0.0);
-        let widest_group = self.groups.iter().map(|g| g.outs.len()).max().unwrap_or(0);
-        ws.acc.resize(widest_group * LANES, 0.0);
+        // sums of a group's outputs or of a pack's output slots, never more than m
+        ws.acc.resize(self.m * LANES, 0.0);
         for start in (0..n).step_by(LANES) {
             let b = (n - start).min(LANES);
             let lanes = block_lanes(b);
@@ -386,9 +437,9 @@ impl IsoRbfSurrogate {
                 }
             }
             match lanes {
-                2 => dispatch::block::<2>(level, self, ws),
-                4 => dispatch::block::<4>(level, self, ws),
-                _ => dispatch::block::<LANES>(level, self, ws),
+                2 => dispatch::block::<2>(level, self, ws, b),
+                4 => dispatch::block::<4>(level, self, ws, b),
+                _ => dispatch::block::<LANES>(level, self, ws, b),
             }
             for p in 0..b {
                 let i = start + p;
@@ -430,13 +481,17 @@ fn block_lanes(points: usize) -> usize {
 /// - `ws.d2` (l, L): squared distances to each training point, their minimum in `ws.min_d2`;
 /// - per kernel width, training row by training row, the row's kernel values and at once
 ///   their terms of each of the width's outputs' dual sums, in `ws.acc` (outputs of the width,
-///   L), then into `ws.out` (m, L): the standardised outputs less their intercept.
+///   L), then into `ws.out` (m, L): the standardised outputs less their intercept;
+/// - or, for the `points` of a call's last block when [`IsoRbfSurrogate::packs_pay`],
+///   point by point the same sums for [`LANES`] widths at once ([`GroupPack`]) and the
+///   remaining widths as above. The operations of each sum are the same either way, so are
+///   its bits.
 ///
 /// Why the kernel values are not first stored for all rows: the dual sums are chains of
 /// dependent additions (one per output and lane); summed in a pass of their own they run at
 /// the adder's latency, while next to the exponentials of the following rows they come free.
 #[inline(always)]
-fn block_body<const L: usize>(s: &IsoRbfSurrogate, ws: &mut Workspace) {
+fn block_body<const L: usize>(s: &IsoRbfSurrogate, ws: &mut Workspace, points: usize) {
     let (l, d) = (s.l, s.d);
     let (z, _) = ws.z[..d * L].as_chunks::<L>();
     let (d2, _) = ws.d2[..l * L].as_chunks_mut::<L>();
@@ -457,7 +512,34 @@ fn block_body<const L: usize>(s: &IsoRbfSurrogate, ws: &mut Workspace) {
     ws.min_d2[..L].copy_from_slice(&min_d2);
     let d2 = &*d2;
     let (out, _) = ws.out[..s.m * L].as_chunks_mut::<L>();
+    let packed = s.packs_pay(L, points);
+    if packed {
+        for pack in &s.packs {
+            let acc = &mut ws.acc[..pack.outs.len() * LANES];
+            // p is the lane of the point in d2 and in out, not an index into one slice
+            #[allow(clippy::needless_range_loop)]
+            for p in 0..points {
+                match pack.outs.len() {
+                    1 => pack_sums::<L, 1>(pack, d2, p, acc),
+                    2 => pack_sums::<L, 2>(pack, d2, p, acc),
+                    3 => pack_sums::<L, 3>(pack, d2, p, acc),
+                    4 => pack_sums::<L, 4>(pack, d2, p, acc),
+                    _ => pack_sums_any::<L>(pack, d2, p, acc),
+                }
+                for (slot, sums) in pack.outs.iter().zip(acc.as_chunks::<LANES>().0) {
+                    for (&j, &sum) in slot.iter().zip(sums) {
+                        if j != NO_OUTPUT {
+                            out[j][p] = sum;
+                        }
+                    }
+                }
+            }
+        }
+    }
     for g in &s.groups {
+        if packed && g.rows.is_none() {
+            continue; // summed in its pack
+        }
         let acc = &mut ws.acc[..g.outs.len() * L];
         // the usual few outputs per width with their sums in registers, more through memory
         match g.outs.len() {
@@ -481,7 +563,7 @@ fn block_body<const L: usize>(s: &IsoRbfSurrogate, ws: &mut Workspace) {
 fn add_kernel_row<const L: usize>(gamma: f64, d2: &[f64; L], coef: &[f64], sums: &mut [[f64; L]]) {
     let mut k = [0.0; L];
     for i in 0..L {
-        k[i] = exp_nonpositive(gamma * d2[i]);
+        k[i] = exp::exp_nonpositive_arg(gamma * d2[i]);
     }
     for (sum, &a) in sums.iter_mut().zip(coef) {
         for i in 0..L {
@@ -528,6 +610,50 @@ fn group_sums_any<const L: usize>(g: &Group, d2: &[[f64; L]], acc: &mut [f64]) {
                 add_kernel_row(g.gamma, &d2[r], coef, sums);
             }
         }
+    }
+}
+
+/// One training row's terms of a pack's dual sums for one point: `sums[c][i] += coef[c][i]
+/// k[i]` for the kernel values k[i] = exp(gamma[i] d2) of the lanes' widths.
+#[inline(always)]
+fn add_pack_row(gamma: &[f64; LANES], d2: f64, coef: &[[f64; LANES]], sums: &mut [[f64; LANES]]) {
+    let mut k = [0.0; LANES];
+    for i in 0..LANES {
+        k[i] = exp::exp_nonpositive_arg(gamma[i] * d2);
+    }
+    for (sum, a) in sums.iter_mut().zip(coef) {
+        for i in 0..LANES {
+            sum[i] += k[i] * a[i];
+        }
+    }
+}
+
+/// The dual sums of a pack of `S` output slots for point `p` of a block into `acc`
+/// ((S, LANES)), over all rows in row order: per lane, term for term the sums of
+/// [`group_sums`].
+#[inline(always)]
+fn pack_sums<const L: usize, const S: usize>(
+    pack: &GroupPack,
+    d2: &[[f64; L]],
+    p: usize,
+    acc: &mut [f64],
+) {
+    let mut sums = [[0.0; LANES]; S];
+    let (coef_rows, _) = pack.coef.as_chunks::<LANES>();
+    for (dv, coef) in d2.iter().zip(coef_rows.chunks_exact(S)) {
+        add_pack_row(&pack.gamma, dv[p], coef, &mut sums);
+    }
+    acc.copy_from_slice(sums.as_flattened());
+}
+
+/// [`pack_sums`] for any number of output slots, the running sums in `acc` itself.
+#[inline(always)]
+fn pack_sums_any<const L: usize>(pack: &GroupPack, d2: &[[f64; L]], p: usize, acc: &mut [f64]) {
+    let (sums, _) = acc.as_chunks_mut::<LANES>();
+    sums.fill([0.0; LANES]);
+    let (coef_rows, _) = pack.coef.as_chunks::<LANES>();
+    for (dv, coef) in d2.iter().zip(coef_rows.chunks_exact(pack.outs.len())) {
+        add_pack_row(&pack.gamma, dv[p], coef, sums);
     }
 }
 
@@ -583,14 +709,19 @@ mod dispatch {
     /// has.
     #[cfg(target_arch = "x86_64")]
     #[allow(unsafe_code)]
-    pub(super) fn block<const L: usize>(level: u8, s: &IsoRbfSurrogate, ws: &mut Workspace) {
+    pub(super) fn block<const L: usize>(
+        level: u8,
+        s: &IsoRbfSurrogate,
+        ws: &mut Workspace,
+        points: usize,
+    ) {
         // SAFETY: each branch runs only where the CPU reports the features it was compiled for
         // (`supported` asks the CPU).
         unsafe {
             match level.min(supported()) {
-                AVX512 => block_avx512::<L>(s, ws),
-                AVX2 => block_avx2::<L>(s, ws),
-                _ => block_body::<L>(s, ws),
+                AVX512 => block_avx512::<L>(s, ws, points),
+                AVX2 => block_avx2::<L>(s, ws, points),
+                _ => block_body::<L>(s, ws, points),
             }
         }
     }
@@ -598,20 +729,25 @@ mod dispatch {
     #[cfg(target_arch = "x86_64")]
     #[allow(unsafe_code)]
     #[target_feature(enable = "avx512f")]
-    unsafe fn block_avx512<const L: usize>(s: &IsoRbfSurrogate, ws: &mut Workspace) {
-        block_body::<L>(s, ws)
+    unsafe fn block_avx512<const L: usize>(s: &IsoRbfSurrogate, ws: &mut Workspace, points: usize) {
+        block_body::<L>(s, ws, points)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[allow(unsafe_code)]
     #[target_feature(enable = "avx2")]
-    unsafe fn block_avx2<const L: usize>(s: &IsoRbfSurrogate, ws: &mut Workspace) {
-        block_body::<L>(s, ws)
+    unsafe fn block_avx2<const L: usize>(s: &IsoRbfSurrogate, ws: &mut Workspace, points: usize) {
+        block_body::<L>(s, ws, points)
     }
 
     #[cfg(not(target_arch = "x86_64"))]
-    pub(super) fn block<const L: usize>(_level: u8, s: &IsoRbfSurrogate, ws: &mut Workspace) {
-        block_body::<L>(s, ws)
+    pub(super) fn block<const L: usize>(
+        _level: u8,
+        s: &IsoRbfSurrogate,
+        ws: &mut Workspace,
+        points: usize,
+    ) {
+        block_body::<L>(s, ws, points)
     }
 }
 

@@ -176,9 +176,9 @@ fn every_instruction_set_gives_the_same_bits() {
             }
         }
         match lanes {
-            2 => block_body::<2>(&s, &mut ws),
-            4 => block_body::<4>(&s, &mut ws),
-            _ => block_body::<8>(&s, &mut ws),
+            2 => block_body::<2>(&s, &mut ws, b),
+            4 => block_body::<4>(&s, &mut ws, b),
+            _ => block_body::<8>(&s, &mut ws, b),
         }
         for p in 0..b {
             let i = 64 + p;
@@ -203,50 +203,70 @@ fn every_instruction_set_gives_the_same_bits() {
 fn every_instruction_set_level_gives_the_same_bits() {
     // on a CPU without AVX-512 (or AVX2) the higher levels run the next lower code, and the
     // comparison holds trivially for them
-    let (s, ..) = model(physics(), 203, 20, 5);
-    let mut ws = Workspace::default();
-    for n in [1, 2, 3, 5, 8, 18, 20, 70] {
-        let raw = raw_points(n);
-        let generic = s.predict_at(dispatch::GENERIC, &mut ws, &raw).unwrap();
-        for level in [dispatch::AVX2, dispatch::AVX512] {
-            let p = s.predict_at(level, &mut ws, &raw).unwrap();
-            assert_eq!(
-                prediction_bits(&p),
-                prediction_bits(&generic),
-                "{n} points, level {level}"
-            );
+    for (m, widths) in [(20, 5), (20, 8), (11, 11)] {
+        let (s, ..) = model(physics(), 203, m, widths);
+        let mut ws = Workspace::default();
+        for n in [1, 2, 3, 5, 8, 18, 20, 70] {
+            let raw = raw_points(n);
+            let generic = s.predict_at(dispatch::GENERIC, &mut ws, &raw).unwrap();
+            for level in [dispatch::AVX2, dispatch::AVX512] {
+                let p = s.predict_at(level, &mut ws, &raw).unwrap();
+                assert_eq!(
+                    prediction_bits(&p),
+                    prediction_bits(&generic),
+                    "{m} outputs on {widths} widths, {n} points, level {level}"
+                );
+            }
         }
     }
 }
 
 #[test]
 fn a_point_gives_the_same_bits_in_a_full_and_in_a_narrow_block() {
-    let (s, ..) = model(physics(), 203, 20, 5);
-    let raw = raw_points(20);
-    let rows = |from: usize, to: usize| raw[from * D_RAW..to * D_RAW].to_vec();
-    let point = |p: &Prediction, i: usize| {
-        let (mean, dist) = prediction_bits(p);
-        (mean[i * s.m..(i + 1) * s.m].to_vec(), dist[i])
-    };
-    let mut ws = Workspace::default();
-    // points 0..8 in a full block each time; 16, 17 in a 2-lane block of 18 points and in a
-    // 4-lane one of 20 points; 16..20 alone (4 lanes) and one by one (2 lanes)
-    let all18 = s.predict_in(&mut ws, &rows(0, 18)).unwrap();
-    let all20 = s.predict_in(&mut ws, &rows(0, 20)).unwrap();
-    let full = s.predict_in(&mut ws, &rows(12, 20)).unwrap(); // 16..20 at lanes 4..8
-    let tail = s.predict_in(&mut ws, &rows(16, 20)).unwrap();
-    for i in 16..20 {
-        let want = point(&full, i - 12);
-        if i < 18 {
-            assert_eq!(point(&all18, i), want, "point {i} of 18");
+    // 5 widths: narrow blocks by width; 8 widths: the last block's points through a pack of
+    // all 8; 11 widths of one output each, 3 of them sparse: 8 in a pack, 3 by width
+    for (m, widths, packed) in [(20, 5, false), (20, 8, true), (11, 11, true)] {
+        let (s, ..) = model(physics(), 203, m, widths);
+        assert_eq!(s.packs_pay(2, 2), packed);
+        assert_eq!(s.packs_pay(4, 3), packed);
+        assert!(!s.packs_pay(8, 8));
+        let raw = raw_points(20);
+        let rows = |from: usize, to: usize| raw[from * D_RAW..to * D_RAW].to_vec();
+        let point = |p: &Prediction, i: usize| {
+            let (mean, dist) = prediction_bits(p);
+            (mean[i * s.m..(i + 1) * s.m].to_vec(), dist[i])
+        };
+        let mut ws = Workspace::default();
+        // points 0..8 in a full block each time; 16, 17 in a 2-lane block of 18 points and in
+        // a 4-lane one of 20 points; 16..20 alone (4 lanes) and one by one (2 lanes); 13..20
+        // as 7 points of an 8-lane block
+        let all18 = s.predict_in(&mut ws, &rows(0, 18)).unwrap();
+        let all20 = s.predict_in(&mut ws, &rows(0, 20)).unwrap();
+        let full = s.predict_in(&mut ws, &rows(12, 20)).unwrap(); // 16..20 at lanes 4..8
+        let tail = s.predict_in(&mut ws, &rows(16, 20)).unwrap();
+        let seven = s.predict_in(&mut ws, &rows(13, 20)).unwrap();
+        for i in 16..20 {
+            let want = point(&full, i - 12);
+            if i < 18 {
+                assert_eq!(point(&all18, i), want, "{widths} widths: point {i} of 18");
+            }
+            assert_eq!(point(&all20, i), want, "{widths} widths: point {i} of 20");
+            assert_eq!(
+                point(&tail, i - 16),
+                want,
+                "{widths} widths: point {i} of 4"
+            );
+            assert_eq!(
+                point(&seven, i - 13),
+                want,
+                "{widths} widths: point {i} of 7"
+            );
+            let one = s.predict_in(&mut ws, &rows(i, i + 1)).unwrap();
+            assert_eq!(point(&one, 0), want, "{widths} widths: point {i} alone");
         }
-        assert_eq!(point(&all20, i), want, "point {i} of 20");
-        assert_eq!(point(&tail, i - 16), want, "point {i} of 4");
-        let one = s.predict_in(&mut ws, &rows(i, i + 1)).unwrap();
-        assert_eq!(point(&one, 0), want, "point {i} alone");
-    }
-    for i in 0..8 {
-        assert_eq!(point(&all18, i), point(&all20, i));
+        for i in 0..8 {
+            assert_eq!(point(&all18, i), point(&all20, i));
+        }
     }
 }
 
