@@ -118,12 +118,14 @@ fn naive(
 
 #[test]
 fn predictions_equal_the_term_by_term_model() {
-    // 20 outputs on 8 widths: groups of 2 and 3 outputs; on 5: of 4; on 2: of 10 (beyond the
-    // sums held in registers); on 1: of all 20; 3 outputs on 3 widths: one output each, the
-    // third on a sparse subset of the rows
+    // 20 outputs on 8 widths: groups of 2 and 3 outputs (the last 2 points in a pack of 3
+    // output slots); on 5: of 4; on 2: of 10 (beyond the sums held in registers); on 1: of all
+    // 20; 40 on 8: a pack of 5 slots; 3 outputs on 3 widths: one output each, the third on a
+    // sparse subset of the rows
     for (transform, m, widths) in [
         (Transform::Paper, 20, 8),
         (physics(), 20, 8),
+        (physics(), 40, 8),
         (physics(), 20, 5),
         (physics(), 20, 2),
         (Transform::Paper, 20, 1),
@@ -203,7 +205,7 @@ fn every_instruction_set_gives_the_same_bits() {
 fn every_instruction_set_level_gives_the_same_bits() {
     // on a CPU without AVX-512 (or AVX2) the higher levels run the next lower code, and the
     // comparison holds trivially for them
-    for (m, widths) in [(20, 5), (20, 8), (11, 11)] {
+    for (m, widths) in [(20, 5), (20, 8), (40, 8), (11, 11)] {
         let (s, ..) = model(physics(), 203, m, widths);
         let mut ws = Workspace::default();
         for n in [1, 2, 3, 5, 8, 18, 20, 70] {
@@ -224,8 +226,9 @@ fn every_instruction_set_level_gives_the_same_bits() {
 #[test]
 fn a_point_gives_the_same_bits_in_a_full_and_in_a_narrow_block() {
     // 5 widths: narrow blocks by width; 8 widths: the last block's points through a pack of
-    // all 8; 11 widths of one output each, 3 of them sparse: 8 in a pack, 3 by width
-    for (m, widths, packed) in [(20, 5, false), (20, 8, true), (11, 11, true)] {
+    // all 8 (3 output slots, or 5 for 40 outputs); 11 widths of one output each, 3 of them
+    // sparse: 8 in a pack, 3 by width
+    for (m, widths, packed) in [(20, 5, false), (20, 8, true), (40, 8, true), (11, 11, true)] {
         let (s, ..) = model(physics(), 203, m, widths);
         assert_eq!(s.packs_pay(2, 2), packed);
         assert_eq!(s.packs_pay(4, 3), packed);
