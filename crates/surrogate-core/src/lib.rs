@@ -8,8 +8,9 @@
 //! 1. the input transform (the raw inputs, or with [`Transform::Physics`] also 1/R, ln R and the
 //!    unbalanced acceleration) and the standardisation;
 //! 2. the squared distances to the L training points, once for all outputs; outputs that share
-//!    a kernel width share one kernel row ([`exp_nonpositive_slice`]); points go in blocks with
-//!    the vector along the points, so no sum is split across vector lanes;
+//!    a kernel width share its kernel values ([`exp_nonpositive`]), summed into their dual sums
+//!    as they are computed; points go in blocks with the vector along the points (8 lanes, the
+//!    last block of a call 2 or 4 when that holds it), so no sum is split across vector lanes;
 //! 3. the outputs in physical units, their constant residual std, the per-input range flags and
 //!    the distance to the nearest training point;
 //! 4. optionally ([`Limits`]) the EN 14363 utilisation, the exceedance probability
@@ -102,11 +103,29 @@ struct Group {
     gamma: f64,
     /// Training rows with a non-zero coefficient in any of the group's outputs (None: all).
     rows: Option<Vec<usize>>,
-    /// Dual coefficients, one contiguous run per output: (outs.len(), rows).
+    /// Dual coefficients, the group's outputs of one training row together: (rows, outs.len()).
     coef: Vec<f64>,
     /// Output columns of the group.
     outs: Vec<usize>,
 }
+
+/// Up to [`LANES`] width groups over all training rows side by side, one group per lane, for
+/// the few points of a call's last block: one point's kernel values of 8 widths fill a vector
+/// that 2 points on 8 lanes would leave three-quarters empty.
+#[derive(Clone, Debug)]
+struct GroupPack {
+    /// -1 / (2 sigma^2) of each lane's group (0 on lanes without a group: ignored).
+    gamma: [f64; LANES],
+    /// Output slots: the output column of each lane's group in the slot, [`NO_OUTPUT`] where
+    /// the group has fewer outputs.
+    outs: Vec<[usize; LANES]>,
+    /// Dual coefficients per training row, output slot and lane: (l, outs.len(), LANES), the
+    /// group's own row coefficients, 0 where the slot has no output.
+    coef: Vec<f64>,
+}
+
+/// An output slot of a [`GroupPack`] lane that holds no output.
+const NO_OUTPUT: usize = usize::MAX;
 
 /// A fitted multi-output isotropic-RBF surrogate (LS-SVM or SVR): y_j(x) = b_j + sum_l a_jl
 /// exp(-|z - z_l|^2 / (2 sigma_j^2)) on standardised features z, then scaled back.
@@ -133,6 +152,8 @@ pub struct IsoRbfSurrogate {
     /// Standardised training features, row-major (l, d).
     train: Vec<f64>,
     groups: Vec<Group>,
+    /// The groups over all rows (`rows` None), [`LANES`] to a pack.
+    packs: Vec<GroupPack>,
 }
 
 /// The fitted arrays of one output (standardised units).
@@ -275,7 +296,7 @@ impl IsoRbfSurrogate {
                             None => r,
                             Some(rs) => rs.binary_search(&r).expect("row in the union"),
                         };
-                        coef[c * n_rows + at] += a;
+                        coef[at * outs.len() + c] += a;
                     }
                 }
                 Group {
@@ -284,6 +305,27 @@ impl IsoRbfSurrogate {
                     coef,
                     outs,
                 }
+            })
+            .collect::<Vec<Group>>();
+        let dense: Vec<&Group> = groups.iter().filter(|g| g.rows.is_none()).collect();
+        let packs = dense
+            .chunks(LANES)
+            .map(|pack| {
+                let slots = pack.iter().map(|g| g.outs.len()).max().unwrap_or(0);
+                let mut gamma = [0.0; LANES];
+                let mut outs = vec![[NO_OUTPUT; LANES]; slots];
+                let mut coef = vec![0.0; l * slots * LANES];
+                for (lane, g) in pack.iter().enumerate() {
+                    gamma[lane] = g.gamma;
+                    let n_outs = g.outs.len();
+                    for (c, &j) in g.outs.iter().enumerate() {
+                        outs[c][lane] = j;
+                        for r in 0..l {
+                            coef[(r * slots + c) * LANES + lane] = g.coef[r * n_outs + c];
+                        }
+                    }
+                }
+                GroupPack { gamma, outs, coef }
             })
             .collect();
         Ok(Self {
@@ -302,6 +344,7 @@ impl IsoRbfSurrogate {
             intercept: outputs.iter().map(|o| o.intercept).collect(),
             train: train.to_vec(),
             groups,
+            packs,
         })
     }
 
@@ -325,6 +368,15 @@ impl IsoRbfSurrogate {
         self.groups.len()
     }
 
+    /// Whether the `points` of a block of `lanes` go through the [`GroupPack`]s: when that
+    /// computes no more kernel values (empty lanes included) than the width groups would, on
+    /// vectors of [`LANES`] where a narrow block has narrower ones. Only for the last block of
+    /// a call: a full block of [`LANES`] points leaves no lane empty.
+    fn packs_pay(&self, lanes: usize, points: usize) -> bool {
+        let dense = self.groups.iter().filter(|g| g.rows.is_none()).count();
+        points < LANES && points * self.packs.len() * LANES <= dense * lanes
+    }
+
     /// Predictions for the `n` points of `raw` ((n, n_inputs) row-major, physical units).
     pub fn predict(&self, raw: &[f64]) -> SurrogateResult<Prediction> {
         let mut ws = Workspace::default();
@@ -333,6 +385,17 @@ impl IsoRbfSurrogate {
 
     /// [`Self::predict`] with the scratch buffers of `ws`.
     pub fn predict_in(&self, ws: &mut Workspace, raw: &[f64]) -> SurrogateResult<Prediction> {
+        self.predict_at(dispatch::level(), ws, raw)
+    }
+
+    /// [`Self::predict_in`] with the block code of instruction-set `level` (lowered to what
+    /// the CPU has), so that the tests can compare the levels.
+    fn predict_at(
+        &self,
+        level: u8,
+        ws: &mut Workspace,
+        raw: &[f64],
+    ) -> SurrogateResult<Prediction> {
         if !raw.len().is_multiple_of(self.d_raw) {
             return invalid(format!(
                 "inputs of {} values are not rows of {} inputs",
@@ -352,15 +415,16 @@ impl IsoRbfSurrogate {
             distance: vec![0.0; n],
         };
         let mut z = vec![0.0; self.d];
-        ws.z.resize(self.d, [0.0; LANES]);
-        ws.d2.resize(self.l, [0.0; LANES]);
-        ws.k.resize(self.l, [0.0; LANES]);
-        ws.out.resize(self.m, [0.0; LANES]);
+        ws.z.resize(self.d * LANES, 0.0);
+        ws.d2.resize(self.l * LANES, 0.0);
+        ws.out.resize(self.m * LANES, 0.0);
+        // sums of a group's outputs or of a pack's output slots, never more than m
+        ws.acc.resize(self.m * LANES, 0.0);
         for start in (0..n).step_by(LANES) {
             let b = (n - start).min(LANES);
-            for zk in ws.z.iter_mut() {
-                *zk = [0.0; LANES]; // padding lanes of a partial block: ignored
-            }
+            let lanes = block_lanes(b);
+            // padding lanes of a partial block: evaluated, ignored
+            ws.z[..self.d * lanes].fill(0.0);
             for p in 0..b {
                 let i = start + p;
                 let row = &raw[i * self.d_raw..(i + 1) * self.d_raw];
@@ -369,15 +433,19 @@ impl IsoRbfSurrogate {
                 }
                 self.transform.apply(row, &mut z)?;
                 for (k, &zk) in z.iter().enumerate() {
-                    ws.z[k][p] = (zk - self.feature_mean[k]) / self.feature_scale[k];
+                    ws.z[k * lanes + p] = (zk - self.feature_mean[k]) / self.feature_scale[k];
                 }
             }
-            dispatch::block(self, ws);
+            match lanes {
+                2 => dispatch::block::<2>(level, self, ws, b),
+                4 => dispatch::block::<4>(level, self, ws, b),
+                _ => dispatch::block::<LANES>(level, self, ws, b),
+            }
             for p in 0..b {
                 let i = start + p;
                 pred.distance[i] = ws.min_d2[p].sqrt();
                 for j in 0..self.m {
-                    let y = ws.out[j][p];
+                    let y = ws.out[j * lanes + p];
                     pred.mean[i * self.m + j] =
                         (y + self.intercept[j]) * self.output_scale[j] + self.output_mean[j];
                     pred.std[i * self.m + j] = self.residual_std[j] * self.output_scale[j];
@@ -388,66 +456,204 @@ impl IsoRbfSurrogate {
     }
 }
 
-/// Points evaluated together, one vector register of them on AVX-512: every array below holds
-/// a block's points along its last, fixed-size axis.
+/// Points evaluated together at most, one vector register of them on AVX-512: the block
+/// buffers hold a block's points along their last, fixed-size axis.
 const LANES: usize = 8;
 
-/// The evaluation of one block of [`LANES`] points, compiled once per instruction set in
-/// [`dispatch`]. Every loop is elementwise along the points, with no reduction across lanes, so
-/// the compiler vectorises it at the full register width and each point's sums run in the same
-/// order on every machine:
+/// Lanes of a block of `points` points (<= [`LANES`]): the last block of a call is narrowed
+/// to 2 or 4 lanes when that holds its points, so that it does not pay for 8 (the twin's 18
+/// wagons are 8 + 8 + 2). Each lane is computed on its own, so a point's bits do not depend on
+/// the width of its block.
+fn block_lanes(points: usize) -> usize {
+    match points {
+        0..=2 => 2,
+        3..=4 => 4,
+        _ => LANES,
+    }
+}
+
+/// The evaluation of one block of `L` points, compiled once per instruction set (and per `L`)
+/// in [`dispatch`]. Every loop is elementwise along the points, with no reduction across lanes,
+/// so the compiler vectorises it at the full register width and each point's sums run in the
+/// same order on every machine:
 ///
-/// - `ws.z` (d): the standardised features;
-/// - `ws.d2` (l): squared distances to each training point, their minimum in `ws.min_d2`;
-/// - per kernel width, `ws.k` (rows) its kernel values, then each of its outputs' dual sums
-///   into `ws.out` (m): the standardised outputs less their intercept.
+/// - `ws.z` (d, L): the standardised features;
+/// - `ws.d2` (l, L): squared distances to each training point, their minimum in `ws.min_d2`;
+/// - per kernel width, training row by training row, the row's kernel values and at once
+///   their terms of each of the width's outputs' dual sums, in `ws.acc` (outputs of the width,
+///   L), then into `ws.out` (m, L): the standardised outputs less their intercept;
+/// - or, for the `points` of a call's last block when [`IsoRbfSurrogate::packs_pay`],
+///   point by point the same sums for [`LANES`] widths at once ([`GroupPack`]) and the
+///   remaining widths as above. The operations of each sum are the same either way, so are
+///   its bits.
+///
+/// Why the kernel values are not first stored for all rows: the dual sums are chains of
+/// dependent additions (one per output and lane); summed in a pass of their own they run at
+/// the adder's latency, while next to the exponentials of the following rows they come free.
 #[inline(always)]
-fn block_body(s: &IsoRbfSurrogate, ws: &mut Workspace) {
+fn block_body<const L: usize>(s: &IsoRbfSurrogate, ws: &mut Workspace, points: usize) {
     let (l, d) = (s.l, s.d);
-    let z = &ws.z[..d];
-    let d2 = &mut ws.d2[..l];
-    let mut min_d2 = [f64::INFINITY; LANES];
+    let (z, _) = ws.z[..d * L].as_chunks::<L>();
+    let (d2, _) = ws.d2[..l * L].as_chunks_mut::<L>();
+    let mut min_d2 = [f64::INFINITY; L];
     for (t, row) in s.train.chunks_exact(d).zip(d2.iter_mut()) {
-        let mut acc = [0.0; LANES];
+        let mut acc = [0.0; L];
         for (&tf, zf) in t.iter().zip(z) {
-            for i in 0..LANES {
+            for i in 0..L {
                 let diff = zf[i] - tf;
                 acc[i] += diff * diff;
             }
         }
-        for i in 0..LANES {
+        for i in 0..L {
             min_d2[i] = min_d2[i].min(acc[i]);
         }
         *row = acc;
     }
-    ws.min_d2 = min_d2;
-    for g in &s.groups {
-        let n_rows = g.rows.as_ref().map_or(l, Vec::len);
-        let k = &mut ws.k[..n_rows];
-        // one flat, elementwise pass: the kernel value of each (training point, lane)
-        match &g.rows {
-            None => {
-                for (kv, &dv) in k.as_flattened_mut().iter_mut().zip(d2.as_flattened()) {
-                    *kv = exp_nonpositive(g.gamma * dv);
+    ws.min_d2[..L].copy_from_slice(&min_d2);
+    let d2 = &*d2;
+    let (out, _) = ws.out[..s.m * L].as_chunks_mut::<L>();
+    let packed = s.packs_pay(L, points);
+    if packed {
+        for pack in &s.packs {
+            let acc = &mut ws.acc[..pack.outs.len() * LANES];
+            // p is the lane of the point in d2 and in out, not an index into one slice
+            #[allow(clippy::needless_range_loop)]
+            for p in 0..points {
+                match pack.outs.len() {
+                    1 => pack_sums::<L, 1>(pack, d2, p, acc),
+                    2 => pack_sums::<L, 2>(pack, d2, p, acc),
+                    3 => pack_sums::<L, 3>(pack, d2, p, acc),
+                    4 => pack_sums::<L, 4>(pack, d2, p, acc),
+                    _ => pack_sums_any::<L>(pack, d2, p, acc),
                 }
-            }
-            Some(rows) => {
-                for (kv, &r) in k.iter_mut().zip(rows) {
-                    for (x, &dv) in kv.iter_mut().zip(&d2[r]) {
-                        *x = exp_nonpositive(g.gamma * dv);
+                for (slot, sums) in pack.outs.iter().zip(acc.as_chunks::<LANES>().0) {
+                    for (&j, &sum) in slot.iter().zip(sums) {
+                        if j != NO_OUTPUT {
+                            out[j][p] = sum;
+                        }
                     }
                 }
             }
         }
-        for (c, &j) in g.outs.iter().enumerate() {
-            let mut acc = [0.0; LANES];
-            for (kv, &a) in k.iter().zip(&g.coef[c * n_rows..(c + 1) * n_rows]) {
-                for i in 0..LANES {
-                    acc[i] += kv[i] * a;
-                }
-            }
-            ws.out[j] = acc;
+    }
+    for g in &s.groups {
+        if packed && g.rows.is_none() {
+            continue; // summed in its pack
         }
+        let acc = &mut ws.acc[..g.outs.len() * L];
+        // the usual few outputs per width with their sums in registers, more through memory
+        match g.outs.len() {
+            1 => group_sums::<L, 1>(g, d2, acc),
+            2 => group_sums::<L, 2>(g, d2, acc),
+            3 => group_sums::<L, 3>(g, d2, acc),
+            4 => group_sums::<L, 4>(g, d2, acc),
+            _ => group_sums_any::<L>(g, d2, acc),
+        }
+        for (&j, a) in g.outs.iter().zip(acc.as_chunks::<L>().0) {
+            out[j] = *a;
+        }
+    }
+}
+
+/// One training row's terms of a width group's dual sums: `sums[c] += coef[c] k` for the
+/// kernel values k = exp(gamma d2) of a block's points. (A function, not a closure: closures
+/// are not inlined into the `#[target_feature]` callers for sure, and compiled on their own
+/// they lose the callers' instruction set.)
+#[inline(always)]
+fn add_kernel_row<const L: usize>(gamma: f64, d2: &[f64; L], coef: &[f64], sums: &mut [[f64; L]]) {
+    let mut k = [0.0; L];
+    for i in 0..L {
+        k[i] = exp::exp_nonpositive_arg(gamma * d2[i]);
+    }
+    for (sum, &a) in sums.iter_mut().zip(coef) {
+        for i in 0..L {
+            sum[i] += k[i] * a;
+        }
+    }
+}
+
+/// The dual sums of a width group of `C` outputs into `acc` ((C, L)): per output and lane
+/// the sum over the group's rows, in row order, of coefficient times kernel value.
+#[inline(always)]
+fn group_sums<const L: usize, const C: usize>(g: &Group, d2: &[[f64; L]], acc: &mut [f64]) {
+    let mut sums = [[0.0; L]; C];
+    let (coef_rows, _) = g.coef.as_chunks::<C>();
+    match &g.rows {
+        None => {
+            for (dv, coef) in d2.iter().zip(coef_rows) {
+                add_kernel_row(g.gamma, dv, coef, &mut sums);
+            }
+        }
+        Some(rows) => {
+            for (&r, coef) in rows.iter().zip(coef_rows) {
+                add_kernel_row(g.gamma, &d2[r], coef, &mut sums);
+            }
+        }
+    }
+    acc.copy_from_slice(sums.as_flattened());
+}
+
+/// [`group_sums`] for any number of outputs, the running sums in `acc` itself.
+#[inline(always)]
+fn group_sums_any<const L: usize>(g: &Group, d2: &[[f64; L]], acc: &mut [f64]) {
+    let (sums, _) = acc.as_chunks_mut::<L>();
+    sums.fill([0.0; L]);
+    let coef_rows = g.coef.chunks_exact(g.outs.len());
+    match &g.rows {
+        None => {
+            for (dv, coef) in d2.iter().zip(coef_rows) {
+                add_kernel_row(g.gamma, dv, coef, sums);
+            }
+        }
+        Some(rows) => {
+            for (&r, coef) in rows.iter().zip(coef_rows) {
+                add_kernel_row(g.gamma, &d2[r], coef, sums);
+            }
+        }
+    }
+}
+
+/// One training row's terms of a pack's dual sums for one point: `sums[c][i] += coef[c][i]
+/// k[i]` for the kernel values k[i] = exp(gamma[i] d2) of the lanes' widths.
+#[inline(always)]
+fn add_pack_row(gamma: &[f64; LANES], d2: f64, coef: &[[f64; LANES]], sums: &mut [[f64; LANES]]) {
+    let mut k = [0.0; LANES];
+    for i in 0..LANES {
+        k[i] = exp::exp_nonpositive_arg(gamma[i] * d2);
+    }
+    for (sum, a) in sums.iter_mut().zip(coef) {
+        for i in 0..LANES {
+            sum[i] += k[i] * a[i];
+        }
+    }
+}
+
+/// The dual sums of a pack of `S` output slots for point `p` of a block into `acc`
+/// ((S, LANES)), over all rows in row order: per lane, term for term the sums of
+/// [`group_sums`].
+#[inline(always)]
+fn pack_sums<const L: usize, const S: usize>(
+    pack: &GroupPack,
+    d2: &[[f64; L]],
+    p: usize,
+    acc: &mut [f64],
+) {
+    let mut sums = [[0.0; LANES]; S];
+    let (coef_rows, _) = pack.coef.as_chunks::<LANES>();
+    for (dv, coef) in d2.iter().zip(coef_rows.chunks_exact(S)) {
+        add_pack_row(&pack.gamma, dv[p], coef, &mut sums);
+    }
+    acc.copy_from_slice(sums.as_flattened());
+}
+
+/// [`pack_sums`] for any number of output slots, the running sums in `acc` itself.
+#[inline(always)]
+fn pack_sums_any<const L: usize>(pack: &GroupPack, d2: &[[f64; L]], p: usize, acc: &mut [f64]) {
+    let (sums, _) = acc.as_chunks_mut::<LANES>();
+    sums.fill([0.0; LANES]);
+    let (coef_rows, _) = pack.coef.as_chunks::<LANES>();
+    for (dv, coef) in d2.iter().zip(coef_rows.chunks_exact(pack.outs.len())) {
+        add_pack_row(&pack.gamma, dv[p], coef, sums);
     }
 }
 
@@ -458,28 +664,64 @@ fn block_body(s: &IsoRbfSurrogate, ws: &mut Workspace) {
 mod dispatch {
     use super::{block_body, IsoRbfSurrogate, Workspace};
 
+    /// Instruction-set levels of the block code: the generic build (SSE2 on x86_64), AVX2 and
+    /// AVX-512.
+    pub(super) const GENERIC: u8 = 0;
+    pub(super) const AVX2: u8 = 1;
+    pub(super) const AVX512: u8 = 2;
+
+    /// The highest level the CPU has.
     #[cfg(target_arch = "x86_64")]
-    #[allow(unsafe_code)]
-    pub(super) fn block(s: &IsoRbfSurrogate, ws: &mut Workspace) {
+    fn supported() -> u8 {
+        use std::sync::OnceLock;
+        static SUPPORTED: OnceLock<u8> = OnceLock::new();
+        *SUPPORTED.get_or_init(|| {
+            if is_x86_feature_detected!("avx512f") {
+                AVX512
+            } else if is_x86_feature_detected!("avx2") {
+                AVX2
+            } else {
+                GENERIC
+            }
+        })
+    }
+
+    #[cfg(not(target_arch = "x86_64"))]
+    fn supported() -> u8 {
+        GENERIC
+    }
+
+    /// The level the predictions use: the highest the CPU has, or the generic code when the
+    /// environment sets `RAILTWIN_NO_SIMD`.
+    pub(super) fn level() -> u8 {
         use std::sync::OnceLock;
         static LEVEL: OnceLock<u8> = OnceLock::new();
-        let level = *LEVEL.get_or_init(|| {
+        *LEVEL.get_or_init(|| {
             if std::env::var_os("RAILTWIN_NO_SIMD").is_some() {
-                0
-            } else if is_x86_feature_detected!("avx512f") {
-                2
-            } else if is_x86_feature_detected!("avx2") {
-                1
+                GENERIC
             } else {
-                0
+                supported()
             }
-        });
-        // SAFETY: each branch runs only where the CPU reports the features it was compiled for.
+        })
+    }
+
+    /// The block of `L` lanes with the code of `level`, lowered to the highest level the CPU
+    /// has.
+    #[cfg(target_arch = "x86_64")]
+    #[allow(unsafe_code)]
+    pub(super) fn block<const L: usize>(
+        level: u8,
+        s: &IsoRbfSurrogate,
+        ws: &mut Workspace,
+        points: usize,
+    ) {
+        // SAFETY: each branch runs only where the CPU reports the features it was compiled for
+        // (`supported` asks the CPU).
         unsafe {
-            match level {
-                2 => block_avx512(s, ws),
-                1 => block_avx2(s, ws),
-                _ => block_body(s, ws),
+            match level.min(supported()) {
+                AVX512 => block_avx512::<L>(s, ws, points),
+                AVX2 => block_avx2::<L>(s, ws, points),
+                _ => block_body::<L>(s, ws, points),
             }
         }
     }
@@ -487,31 +729,41 @@ mod dispatch {
     #[cfg(target_arch = "x86_64")]
     #[allow(unsafe_code)]
     #[target_feature(enable = "avx512f")]
-    unsafe fn block_avx512(s: &IsoRbfSurrogate, ws: &mut Workspace) {
-        block_body(s, ws)
+    unsafe fn block_avx512<const L: usize>(s: &IsoRbfSurrogate, ws: &mut Workspace, points: usize) {
+        block_body::<L>(s, ws, points)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[allow(unsafe_code)]
     #[target_feature(enable = "avx2")]
-    unsafe fn block_avx2(s: &IsoRbfSurrogate, ws: &mut Workspace) {
-        block_body(s, ws)
+    unsafe fn block_avx2<const L: usize>(s: &IsoRbfSurrogate, ws: &mut Workspace, points: usize) {
+        block_body::<L>(s, ws, points)
     }
 
     #[cfg(not(target_arch = "x86_64"))]
-    pub(super) fn block(s: &IsoRbfSurrogate, ws: &mut Workspace) {
-        block_body(s, ws)
+    pub(super) fn block<const L: usize>(
+        _level: u8,
+        s: &IsoRbfSurrogate,
+        ws: &mut Workspace,
+        points: usize,
+    ) {
+        block_body::<L>(s, ws, points)
     }
 }
 
 /// Scratch buffers of [`IsoRbfSurrogate::predict_in`], kept between calls.
 #[derive(Clone, Debug, Default)]
 pub struct Workspace {
-    z: Vec<[f64; LANES]>,
-    d2: Vec<[f64; LANES]>,
-    k: Vec<[f64; LANES]>,
+    /// A block's standardised features, (d, lanes) row-major.
+    z: Vec<f64>,
+    /// Its squared distances to the training points, (l, lanes).
+    d2: Vec<f64>,
+    /// Running dual sums of one width group's outputs, (outputs of the group, lanes).
+    acc: Vec<f64>,
+    /// Smallest squared distance of each point (the first `lanes` entries).
     min_d2: [f64; LANES],
-    out: Vec<[f64; LANES]>,
+    /// Standardised outputs less their intercept, (m, lanes).
+    out: Vec<f64>,
 }
 
 /// Predictions for n points (row-major arrays).
