@@ -205,10 +205,28 @@ impl<'a> Record<'a> {
                 .enumerate()
                 .map(|(c, &s)| s.min(last) * self.row_stride + (col0 + c) * self.col_stride),
         );
-        for i in 0..direct {
-            let base = i * self.row_stride;
+        if lane_step == 1 {
+            // lanes side by side in each destination row: row by row (one write stream)
+            for i in 0..direct {
+                let base = i * self.row_stride;
+                let row = &mut dst[i * row_step..i * row_step + offs.len()];
+                for (d, &o) in row.iter_mut().zip(offs.iter()) {
+                    *d = self.data[o + base];
+                }
+            }
+        } else if direct > 0 {
+            // each lane a contiguous run of the destination: lane by lane (one read stream,
+            // one write stream at a time)
             for (c, &o) in offs.iter().enumerate() {
-                dst[i * row_step + c * lane_step] = self.data[o + base];
+                let run = &mut dst[c * lane_step..c * lane_step + (direct - 1) * row_step + 1];
+                let src = &self.data[o..];
+                for (d, s) in run
+                    .iter_mut()
+                    .step_by(row_step)
+                    .zip(src.iter().step_by(self.row_stride))
+                {
+                    *d = *s;
+                }
             }
         }
         for i in direct..n {
@@ -666,16 +684,13 @@ fn features_body(
     if let Some(f) = filter {
         filter::filter_block_at(level, f, block, stride, c_len);
     }
-    // out to filt[c * c_len ..][..c_len], block row by block row (a sequential read; one
-    // sequential write stream per coupler)
+    // out to filt[c * c_len ..][..c_len], coupler by coupler: one strided read stream (the
+    // block is in cache, just filtered) and one sequential write stream at a time
     ws.filt.resize(n_w * c_len, 0.0);
-    for (i, row) in block[pad * stride..]
-        .chunks_exact(stride)
-        .take(c_len)
-        .enumerate()
-    {
-        for (c, &x) in row[..n_w].iter().enumerate() {
-            ws.filt[c * c_len + i] = x;
+    let rows = &block[pad * stride..];
+    for (c, seg) in ws.filt.chunks_exact_mut(c_len).take(n_w).enumerate() {
+        for (d, &x) in seg.iter_mut().zip(rows[c..].iter().step_by(stride)) {
+            *d = x;
         }
     }
     let filt = &ws.filt[..];
