@@ -132,15 +132,19 @@ def test_exceedance_probability_and_band():
 
 
 def _table_checks(table, model, feats, axle_load_n):
-    mean, std = model.predict(feats, return_std=True)
+    _, std = model.predict(feats, return_std=True)
+    got = table[[f"std_{c}" for c in OUTPUT_COLUMNS]].to_numpy()
+    # the GP's std from the native engine rounds var = c + s - q (q ~ c) its own way
+    # (tests/test_twin_ard_kernel.py); a residual std is copied
     np.testing.assert_allclose(
-        table[[f"std_{c}" for c in OUTPUT_COLUMNS]].to_numpy(), std, rtol=1e-12
+        got, std, rtol=1e-6 if table.attrs["std_kind"] == "predictive" else 1e-12
     )
     lim = railtwin.en14363.limits(axle_load_n, radius_m=600.0)
     from railtwin.twin import exceedance_probability
 
     for j, name in enumerate(OUTPUT_COLUMNS):
-        p = exceedance_probability(mean[:, j], std[:, j], lim[name].value)
+        # the probability of the table's own mean and std
+        p = exceedance_probability(table[name], got[:, j], lim[name].value)
         np.testing.assert_allclose(table[f"p_exceed_{name}"], p, rtol=1e-12, atol=1e-300)
     p_all = table[[f"p_exceed_{c}" for c in OUTPUT_COLUMNS]].to_numpy()
     np.testing.assert_allclose(table["max_p_exceed"], p_all.max(axis=1))

@@ -73,12 +73,13 @@ def test_the_native_engine_equals_the_numpy_chain(run, method, inputs, tmp_path_
     assert fast.table()[list(OUTPUT_COLUMNS)].to_numpy().tolist() == fast.prediction.tolist()
 
 
-def test_the_gp_stays_on_the_numpy_path(run, tmp_path):
+def test_a_matern_gp_stays_on_the_numpy_path(run, tmp_path):
+    """(the RBF GP has its own native engine: tests/test_twin_ard_kernel.py)"""
     _, feats = run
     rng = np.random.default_rng(2)
     x = feats.min(axis=0) + rng.random((40, 9)) * (np.ptp(feats, axis=0) + 1.0)
     y = rng.normal(size=(40, len(OUTPUT_COLUMNS)))
-    model = MultiOutputSurrogate("gp", n_restarts=0).fit(
+    model = MultiOutputSurrogate("gp", kernel="matern52", n_restarts=0).fit(
         pd.DataFrame(x, columns=FEATURE_COLUMNS), pd.DataFrame(y, columns=OUTPUT_COLUMNS)
     )
     assert DigitalTwin(model, spec=FeatureSpec()).engine == "python"

@@ -17,6 +17,7 @@ __all__ = [
     "CONTACT_POINT_DISTANCE_M",
     "GRAVITY_MPS2",
     "LTD_INTEGRATORS",
+    "ArdTwinKernel",
     "Consist",
     "ContactModel",
     "LtdRun",
@@ -453,6 +454,77 @@ class TwinKernel:
     ]: ...
     # (features (n_w, 9), mean, std, utilisation, p_exceed (n_w, m), exceeded (n_w, m) bool,
     # in_range (n_w, 9) bool, distance (n_w,), extrapolated (n_w,) bool)
+    def assess(
+        self,
+        time: npt.NDArray[np.float64],
+        position: npt.NDArray[np.float64],
+        coupler_force: npt.NDArray[np.float64],
+        *,
+        window: tuple[float, float],
+        curve: tuple[float, float],
+        curve_row: tuple[float, ...],
+        limits: npt.NDArray[np.float64],
+        distance_threshold: float,
+        sample_rate_hz: float | None = None,
+        check: bool = True,
+    ) -> tuple[Any, ...]: ...
+
+# ---------------------------------------------------------------- twin_ard (twin_ard.rs)
+#
+# A fitted ARD-RBF surrogate (GP with its predictive std, LS-SVM-ARD) evaluated in one call per
+# LTD run (surrogate_core::ArdRbfSurrogate), used by railtwin.twin.DigitalTwin.
+
+@final
+class ArdTwinKernel:
+    def __new__(
+        cls,
+        *,
+        transform: str,
+        raw_min: npt.NDArray[np.float64],
+        raw_max: npt.NDArray[np.float64],
+        feature_mean: npt.NDArray[np.float64],
+        feature_scale: npt.NDArray[np.float64],
+        output_mean: npt.NDArray[np.float64],
+        output_scale: npt.NDArray[np.float64],
+        train: npt.NDArray[np.float64],
+        length_scale: npt.NDArray[np.float64],
+        amplitude: npt.NDArray[np.float64],
+        dual_coef: npt.NDArray[np.float64],
+        intercept: npt.NDArray[np.float64],
+        residual_std: npt.NDArray[np.float64],
+        cutoff_hz: float,
+        order: int,
+        sliding_window_m: float,
+        grid_step_m: float,
+        settle_s: float,
+        percentiles: tuple[float, float],
+        noise: npt.NDArray[np.float64] | None = None,
+        std_basis: list[npt.NDArray[np.float64]] | None = None,
+        std_eigenvalues: list[npt.NDArray[np.float64]] | None = None,
+        std_rtol: float = 1e-3,
+        physics_columns: tuple[int, int, int] | None = None,
+        gravity_mps2: float = ...,
+        contact_point_distance_m: float = ...,
+    ) -> ArdTwinKernel: ...
+    @property
+    def n_inputs(self) -> int: ...
+    @property
+    def n_outputs(self) -> int: ...
+    @property
+    def n_train(self) -> int: ...
+    @property
+    def has_std(self) -> bool: ...
+    # (mean, std (n, m), outside (n, d) bool, distance (n,), needs_exact (n, m) bool or None)
+    def predict(
+        self, x: npt.NDArray[np.float64]
+    ) -> tuple[
+        npt.NDArray[np.float64],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.bool_],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.bool_] | None,
+    ]: ...
+    # TwinKernel.assess's tuple, then needs_exact (n_w, m) bool or None
     def assess(
         self,
         time: npt.NDArray[np.float64],

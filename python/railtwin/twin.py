@@ -222,9 +222,10 @@ class DigitalTwin:
 
     @property
     def engine(self) -> str:
-        """ "native" (the LS-SVM and SVR: features, prediction and verdict in one compiled call,
-        :class:`railtwin._core.TwinKernel`) or "python" (the kernel features, then the numpy
-        predictor: the GP, whose std needs BLAS-sized products, and LS-SVM-ARD)."""
+        """ "native" (features, prediction and verdict in one compiled call: the LS-SVM and
+        SVR by :class:`railtwin._core.TwinKernel`, the GP and LS-SVM-ARD with the RBF kernel by
+        :class:`railtwin._core.ArdTwinKernel`) or "python" (the kernel features, then the numpy
+        predictor: the Matern GPs)."""
         return "python" if self._kernel is None else "native"
 
     @classmethod
@@ -447,7 +448,7 @@ class DigitalTwin:
         if getattr(ltd_result, "stop_reason", None) == "stalled":
             _check_not_stalled(ltd_result, position, time_s, self.spec.window(track))
         lim = self._limits(self._axle_load(ltd_result, axle_load_n), geom.curve_row[0])
-        x, pred, std, util, p_exc, exceeded, in_range, dist, far = kernel.assess(
+        x, pred, std, util, p_exc, exceeded, in_range, dist, far, *exact = kernel.assess(
             time_s,
             position,
             force,
@@ -458,6 +459,8 @@ class DigitalTwin:
             distance_threshold=self.distance_factor * self._spacing,
             check=not verified,
         )
+        if exact and exact[0] is not None:  # the ARD kernel's rare loose std bounds
+            self._exact_std(x, pred, std, p_exc, lim, exact[0])
         out = self._assessment(x, pred, std, lim, util, p_exc, exceeded, in_range, dist, far)
         total = time.perf_counter() - t0
         self.last_timings = {
@@ -467,6 +470,29 @@ class DigitalTwin:
             "total_s": total,
         }
         return out
+
+    def _exact_std(
+        self,
+        x: np.ndarray,
+        pred: np.ndarray,
+        std: np.ndarray,
+        p_exceed: np.ndarray,
+        lim: np.ndarray,
+        needs_exact: np.ndarray,
+    ) -> None:
+        """The exact GP std (and its exceedance probability) in place of the native engine's
+        low-rank one at the entries ``needs_exact`` (n, m), where its error bound exceeds the
+        model's ``std_rtol``: the variance from the Cholesky factor the numpy predictor keeps
+        (``ARDPredictor.exact_var``), as the numpy chain computes it. Rare: a wagon far from
+        everything the training set resolves."""
+        sur = self.surrogate
+        rows = np.flatnonzero(needs_exact.any(axis=1))
+        bad = needs_exact[rows]
+        var = sur._predictor.exact_var(sur._scaled(x[rows]), bad)
+        r, c = np.nonzero(bad)
+        s = np.sqrt(np.maximum(var[r, c], 0.0)) * sur.output_scale_[c]
+        std[rows[r], c] = s
+        p_exceed[rows[r], c] = exceedance_probability(pred[rows[r], c], s, lim[c])
 
     @cached_property
     def _spacing(self) -> float:
@@ -507,24 +533,22 @@ def _axle_load(ltd_result: Any, axle_load_n: float | None) -> float:
 
 
 def _native_kernel(surrogate: Any, spec: FeatureSpec) -> Any:
-    """The compiled :class:`railtwin._core.TwinKernel` of an LS-SVM or SVR surrogate served
-    with ``spec``, or None (another method, or a build without it)."""
+    """The compiled kernel of a surrogate served with ``spec``: :class:`railtwin._core.TwinKernel`
+    for an LS-SVM or SVR, :class:`railtwin._core.ArdTwinKernel` for a GP (with its std bases)
+    or LS-SVM-ARD with the RBF kernel; None for anything else (a Matern GP) or a build without
+    them."""
     try:
         from railtwin._core import TwinKernel
     except ImportError:
         return None
-    if getattr(surrogate, "method", None) not in ("lssvm", "svr"):
+    method = getattr(surrogate, "method", None)
+    if method in ("gp", "lssvm-ard"):
+        return _native_ard_kernel(surrogate, spec)
+    if method not in ("lssvm", "svr"):
         return None
     models = surrogate.models_
-    names = list(surrogate.input_names_)
     transform = str(surrogate.inputs)
-    physics = None
-    if transform == "physics":
-        physics = (
-            names.index("radius_m"),
-            names.index("superelevation_m"),
-            names.index("mean_speed_mps"),
-        )
+    physics = _physics_columns(surrogate)
     settings = spec.kernel_settings()
     return TwinKernel(
         transform=transform,
@@ -547,6 +571,70 @@ def _native_kernel(surrogate: Any, spec: FeatureSpec) -> Any:
         settle_s=settings["settle_s"],
         percentiles=settings["percentiles"],
         physics_columns=physics,
+    )
+
+
+def _physics_columns(surrogate: Any) -> tuple[int, int, int] | None:
+    """The raw columns of radius, superelevation and mean speed for the "physics" inputs."""
+    if str(surrogate.inputs) != "physics":
+        return None
+    names = list(surrogate.input_names_)
+    return (
+        names.index("radius_m"),
+        names.index("superelevation_m"),
+        names.index("mean_speed_mps"),
+    )
+
+
+def _native_ard_kernel(surrogate: Any, spec: FeatureSpec) -> Any:
+    """The :class:`railtwin._core.ArdTwinKernel` of a GP or LS-SVM-ARD surrogate, from the
+    arrays of its fitted :class:`~railtwin.surrogate.predict.ARDPredictor`; None for a kernel
+    other than the RBF, or a GP without std bases."""
+    try:
+        from railtwin._core import ArdTwinKernel
+    except ImportError:
+        return None
+    predictor: Any = getattr(surrogate, "_predictor", None)
+    if getattr(predictor, "kernel", None) != "rbf" or not hasattr(predictor, "outputs"):
+        return None
+    gp = surrogate.method == "gp"
+    if gp and not predictor.has_std:
+        return None
+    outputs = predictor.outputs
+    std: dict[str, Any] = {}
+    if gp:
+        std = {
+            "noise": np.array([o.noise for o in outputs], dtype=float),
+            "std_basis": [np.ascontiguousarray(o.std_basis, dtype=float) for o in outputs],
+            "std_eigenvalues": [np.asarray(o.std_eigenvalues, dtype=float) for o in outputs],
+            "std_rtol": predictor.std_rtol,
+        }
+    settings = spec.kernel_settings()
+    return ArdTwinKernel(
+        transform=str(surrogate.inputs),
+        raw_min=np.asarray(surrogate.input_min_, dtype=float),
+        raw_max=np.asarray(surrogate.input_max_, dtype=float),
+        feature_mean=np.asarray(surrogate.input_mean_, dtype=float),
+        feature_scale=np.asarray(surrogate.input_scale_, dtype=float),
+        output_mean=np.asarray(surrogate.output_mean_, dtype=float),
+        output_scale=np.asarray(surrogate.output_scale_, dtype=float),
+        train=np.ascontiguousarray(predictor.X_train, dtype=float),
+        length_scale=np.array([o.length_scale for o in outputs], dtype=float),
+        amplitude=np.array([o.amplitude for o in outputs], dtype=float),
+        dual_coef=np.array([o.dual_coef for o in outputs], dtype=float),
+        intercept=np.array([o.intercept for o in outputs], dtype=float),
+        # (the GP's std comes from its bases: its residual std is undefined, NaN)
+        residual_std=np.array(
+            [0.0 if gp else mo.residual_std for mo in surrogate.models_], dtype=float
+        ),
+        cutoff_hz=settings["cutoff_hz"],
+        order=settings["order"],
+        sliding_window_m=settings["sliding_window_m"],
+        grid_step_m=settings["grid_step_m"],
+        settle_s=settings["settle_s"],
+        percentiles=settings["percentiles"],
+        physics_columns=_physics_columns(surrogate),
+        **std,
     )
 
 

@@ -9,6 +9,7 @@ mod ltd;
 mod post;
 mod track;
 mod twin;
+mod twin_ard;
 mod wagon;
 
 use pyo3::prelude::*;
@@ -34,5 +35,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     wagon::register(m)?;
     post::register(m)?;
     twin::register(m)?;
+    twin_ard::register(m)?;
     Ok(())
 }

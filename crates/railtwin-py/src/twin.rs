@@ -21,24 +21,24 @@ thread_local! {
     static WORKSPACE: RefCell<Workspace> = RefCell::new(Workspace::default());
 }
 
-fn surrogate_error(e: SurrogateError) -> PyErr {
+pub(crate) fn surrogate_error(e: SurrogateError) -> PyErr {
     match e {
         SurrogateError::InvalidInput(m) => invalid_input(m),
     }
 }
 
-fn vec1(a: &PyReadonlyArray1<'_, f64>) -> Vec<f64> {
+pub(crate) fn vec1(a: &PyReadonlyArray1<'_, f64>) -> Vec<f64> {
     a.as_array().iter().copied().collect()
 }
 
 /// A (rows, cols) array as one row-major vector.
-fn rows2(a: &PyReadonlyArray2<'_, f64>) -> (Vec<f64>, usize, usize) {
+pub(crate) fn rows2(a: &PyReadonlyArray2<'_, f64>) -> (Vec<f64>, usize, usize) {
     let v = a.as_array();
     let (r, c) = v.dim();
     (v.iter().copied().collect(), r, c)
 }
 
-fn array2<'py, T: numpy::Element>(
+pub(crate) fn array2<'py, T: numpy::Element>(
     py: Python<'py>,
     v: Vec<T>,
     rows: usize,
@@ -95,24 +95,12 @@ impl PyTwinKernel {
         contact_point_distance_m: f64,
     ) -> PyResult<Self> {
         guard(|| {
-            let transform = match (transform, physics_columns) {
-                ("paper", _) => Transform::Paper,
-                ("physics", Some((radius, superelevation, speed))) => Transform::Physics {
-                    radius,
-                    superelevation,
-                    speed,
-                    gravity_mps2,
-                    contact_point_distance_m,
-                },
-                ("physics", None) => {
-                    return Err(invalid_input("the physics transform needs physics_columns"))
-                }
-                (other, _) => {
-                    return Err(invalid_input(format!(
-                        "transform must be 'paper' or 'physics', got {other:?}"
-                    )))
-                }
-            };
+            let transform = transform_of(
+                transform,
+                physics_columns,
+                gravity_mps2,
+                contact_point_distance_m,
+            )?;
             let m = sigma.len();
             if support.len() != m
                 || dual_coef.len() != m
@@ -143,15 +131,14 @@ impl PyTwinKernel {
             };
             let model = IsoRbfSurrogate::new(transform, scaling, &train, l, &outputs)
                 .map_err(surrogate_error)?;
-            let processing = FeatureSettings {
+            let processing = processing_of(
                 cutoff_hz,
                 order,
                 sliding_window_m,
                 grid_step_m,
                 settle_s,
-                percentiles: [percentiles.0, percentiles.1],
-                ..FeatureSettings::en14363(0.0, 0.0, 0.0, 0.0)
-            };
+                percentiles,
+            );
             Ok(Self { model, processing })
         })
     }
@@ -233,29 +220,18 @@ impl PyTwinKernel {
                     self.model.n_inputs()
                 )));
             }
-            let set = FeatureSettings {
-                window_start_m: window.0,
-                window_end_m: window.1,
-                curve_start_m: curve.0,
-                curve_length_m: curve.1,
-                ..self.processing.clone()
-            };
-            let t = crate::post::slice1(&time); // borrowed unless strided
-            let rows = crate::post::kernel_rows(
+            let (features, n) = twin_features(
                 py,
-                &t,
-                &position.as_array(),
-                &coupler_force.as_array(),
-                &set,
+                &self.processing,
+                &time,
+                &position,
+                &coupler_force,
+                window,
+                curve,
+                curve_row,
                 sample_rate_hz,
                 check,
             )?;
-            let n = rows.len();
-            let mut features = Vec::with_capacity(n * 9);
-            for r in &rows {
-                features.extend_from_slice(&curve_row);
-                features.extend_from_slice(r);
-            }
             let p = self.run(py, &features)?;
             let lim = Limits {
                 // (a numpy array read as a sequence would make a Python float of each value)
@@ -289,6 +265,90 @@ impl PyTwinKernel {
             self.model.n_train(),
             self.model.n_widths()
         )
+    }
+}
+
+/// The twin's 9 surrogate inputs of every wagon of one LTD run, row-major: the 4 curve
+/// values `curve_row`, then the feature kernel's 5 over the window with the model's
+/// `processing` settings. Returns (features, wagons).
+pub(crate) fn twin_features(
+    py: Python<'_>,
+    processing: &FeatureSettings,
+    time: &PyReadonlyArray1<'_, f64>,
+    position: &PyReadonlyArray2<'_, f64>,
+    coupler_force: &PyReadonlyArray2<'_, f64>,
+    window: (f64, f64),
+    curve: (f64, f64),
+    curve_row: [f64; 4],
+    sample_rate_hz: Option<f64>,
+    check: bool,
+) -> PyResult<(Vec<f64>, usize)> {
+    let set = FeatureSettings {
+        window_start_m: window.0,
+        window_end_m: window.1,
+        curve_start_m: curve.0,
+        curve_length_m: curve.1,
+        ..processing.clone()
+    };
+    let t = crate::post::slice1(time); // borrowed unless strided
+    let rows = crate::post::kernel_rows(
+        py,
+        &t,
+        &position.as_array(),
+        &coupler_force.as_array(),
+        &set,
+        sample_rate_hz,
+        check,
+    )?;
+    let n = rows.len();
+    let mut features = Vec::with_capacity(n * 9);
+    for r in &rows {
+        features.extend_from_slice(&curve_row);
+        features.extend_from_slice(r);
+    }
+    Ok((features, n))
+}
+
+/// The model transform from the constructor arguments of both twin kernels.
+pub(crate) fn transform_of(
+    transform: &str,
+    physics_columns: Option<(usize, usize, usize)>,
+    gravity_mps2: f64,
+    contact_point_distance_m: f64,
+) -> PyResult<Transform> {
+    match (transform, physics_columns) {
+        ("paper", _) => Ok(Transform::Paper),
+        ("physics", Some((radius, superelevation, speed))) => Ok(Transform::Physics {
+            radius,
+            superelevation,
+            speed,
+            gravity_mps2,
+            contact_point_distance_m,
+        }),
+        ("physics", None) => Err(invalid_input("the physics transform needs physics_columns")),
+        (other, _) => Err(invalid_input(format!(
+            "transform must be 'paper' or 'physics', got {other:?}"
+        ))),
+    }
+}
+
+/// The feature processing settings of a model (the window and the curve come with each call).
+pub(crate) fn processing_of(
+    cutoff_hz: f64,
+    order: usize,
+    sliding_window_m: f64,
+    grid_step_m: f64,
+    settle_s: f64,
+    percentiles: (f64, f64),
+) -> FeatureSettings {
+    FeatureSettings {
+        cutoff_hz,
+        order,
+        sliding_window_m,
+        grid_step_m,
+        settle_s,
+        percentiles: [percentiles.0, percentiles.1],
+        ..FeatureSettings::en14363(0.0, 0.0, 0.0, 0.0)
     }
 }
 

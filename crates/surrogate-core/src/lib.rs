@@ -23,8 +23,10 @@
 
 use thiserror::Error;
 
+mod ard;
 mod exp;
 
+pub use ard::{ArdOutput, ArdPrediction, ArdRbfSurrogate, ArdStdBasis, ArdWorkspace};
 pub use exp::{exp_nonpositive, exp_nonpositive_slice, EXP_FLOOR_ARG};
 
 /// Errors of the evaluation: a model or an input that does not fit.

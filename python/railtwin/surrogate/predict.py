@@ -260,13 +260,36 @@ class ARDPredictor:
         # the error of var is at most tail * w_gap (var errs high); a relative tolerance on std
         bad = tail * self._w_gap > 2.0 * self.std_rtol * np.maximum(var, self.noise)
         if bad.any():
-            # one triangular solve per output over all its flagged rows (many right-hand sides
-            # in one BLAS-3 call instead of one call per point)
-            for j in np.flatnonzero(bad.any(axis=0)).tolist():
-                rows = np.flatnonzero(bad[:, j])
-                var[rows, j] = self._exact_var(j, E3[rows, j, :])
-            self.n_exact_rows += int(bad.any(axis=1).sum())
+            self._fill_exact(var, bad, E3)
         return np.sqrt(np.maximum(var, 0.0))
+
+    def _fill_exact(self, var: np.ndarray, bad: np.ndarray, E3: np.ndarray) -> None:
+        """``var[bad]`` = the exact variance, from the kernel rows E3 (n, m, L)."""
+        # one triangular solve per output over all its flagged rows (many right-hand sides
+        # in one BLAS-3 call instead of one call per point)
+        for j in np.flatnonzero(bad.any(axis=0)).tolist():
+            rows = np.flatnonzero(bad[:, j])
+            var[rows, j] = self._exact_var(j, E3[rows, j, :])
+        self.n_exact_rows += int(bad.any(axis=1).sum())
+
+    def exact_var(self, Xs: np.ndarray, bad: np.ndarray) -> np.ndarray:
+        """The exact variance (n, m), standardised units, at the entries ``bad`` (n, m) of the
+        standardised points ``Xs`` (n, d), NaN elsewhere: what :meth:`_std` computes where the
+        low-rank bound exceeds the tolerance, for the twin's native engine
+        (:class:`railtwin._core.ArdTwinKernel`), which evaluates everything else and flags
+        those entries."""
+        n = Xs.shape[0]
+        var = np.full((n, self.m), np.nan)
+        B = self.BLOCK_ROWS
+        with blas_controller().limit(limits=1, user_api="blas"):
+            left = np.column_stack([Xs, Xs * Xs, np.ones(n)])
+            buf = np.empty((min(n, B), self.m * self.L))
+            for i in range(0, n, B):
+                rows = slice(i, min(n, i + B))
+                k = rows.stop - rows.start
+                E3 = self._kernel_block(left[rows], buf[:k]).reshape(k, self.m, self.L)
+                self._fill_exact(var[rows], bad[rows], E3)
+        return var
 
     def _exact_var(self, j: int, Ks: np.ndarray) -> np.ndarray:
         o = self.outputs[j]
