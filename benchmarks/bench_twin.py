@@ -74,8 +74,9 @@ def main() -> None:
         "slows both; the best run is the least disturbed); features = "
         "railtwin.chain.feature_matrix alone after another LTD run, rest = assess less the "
         "features (prediction, std, flags, limits), both as shares of the LTD run; engine "
-        "'native' = one compiled call (LS-SVM, SVR), 'python' = the kernel features then the "
-        "numpy predictor (GP); table() is extra, built only when a table is wanted"
+        "'native' = one compiled call (LS-SVM, SVR, RBF GP, LS-SVM-ARD), 'python' = the kernel "
+        "features then the numpy predictor (Matern GP); table() is extra, built only when a "
+        "table is wanted"
     )
 
 

@@ -430,7 +430,9 @@ class DigitalTwin:
     def _assess_native(
         self, kernel: Any, ltd_result: Any, track: Any, axle_load_n: float | None
     ) -> Assessment:
-        """:meth:`assess` in one compiled call (:class:`railtwin._core.TwinKernel`).
+        """:meth:`assess` in one compiled call (:class:`railtwin._core.TwinKernel` or
+        :class:`railtwin._core.ArdTwinKernel`; the latter leaves the rare GP entries whose
+        low-rank std bound is too loose to :meth:`_exact_std`).
 
         Right after an LTD run every cache is cold, and each Python or numpy call here costs
         tens of microseconds (about 1 % of the run for a handful): so the LTD's own verified

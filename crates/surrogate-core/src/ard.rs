@@ -28,6 +28,9 @@ use crate::{
     all_finite, exp_nonpositive, invalid, Prediction, Scaling, SurrogateResult, Transform, LANES,
 };
 
+/// Points per evaluation: bounds the kernel buffer ((points, L) values, 4 MB at L = 496).
+const CHUNK_POINTS: usize = 1024;
+
 /// Basis columns per tile of the std product: one accumulator vector each (8 of the 32
 /// AVX-512 registers), enough independent sums to hide the add latency.
 const COLS: usize = 8;
@@ -358,6 +361,27 @@ impl ArdRbfSurrogate {
         }
         all_finite("inputs", raw)?;
         let n = raw.len() / self.d_raw;
+        if n > CHUNK_POINTS {
+            // the same bits in chunks (every value is computed within its own lane)
+            let mut out: Option<ArdPrediction> = None;
+            for chunk in raw.chunks(CHUNK_POINTS * self.d_raw) {
+                let part = self.predict_in(ws, chunk)?;
+                match out.as_mut() {
+                    None => out = Some(part),
+                    Some(o) => {
+                        let (a, b) = (&mut o.prediction, part.prediction);
+                        a.n += b.n;
+                        a.mean.extend(b.mean);
+                        a.std.extend(b.std);
+                        a.outside.extend(b.outside);
+                        a.distance.extend(b.distance);
+                        o.needs_exact.extend(part.needs_exact);
+                        o.n_needs_exact += part.n_needs_exact;
+                    }
+                }
+            }
+            return Ok(out.expect("n > 0"));
+        }
         let (d, l, m) = (self.d, self.l, self.m);
         let n_blocks = n.div_ceil(LANES);
         let mut outside = vec![false; n * self.d_raw];
@@ -591,7 +615,10 @@ fn run_body(s: &ArdRbfSurrogate, ws: &mut ArdWorkspace) {
 
 /// The std of output `j` for every point from its kernel values (`ws.k`) and |k*|^2
 /// (`sum_sq`), by blocks: the basis product tile by tile (each tile read once for every
-/// [`BLOCKS_PER_PASS`] blocks: once per call at up to 24 points), then the reductions.
+/// [`BLOCKS_PER_PASS`] blocks: once per call at up to 24 points), then the reductions. A
+/// partial last block computes all its lanes (18 wagons: 24 lanes); running its few points
+/// along the tile's columns instead would save those lanes, but LLVM leaves that form scalar
+/// and it measured slower.
 #[inline(always)]
 fn std_of_output(
     s: &ArdRbfSurrogate,
@@ -920,7 +947,7 @@ mod tests {
     #[test]
     fn the_gp_equals_the_term_by_term_formula() {
         // n around the lane and tile widths: partial blocks and partial tiles
-        for n in [1, 5, 6, 7, 8, 13, 18, 25] {
+        for n in [1, 2, 3, 5, 7, 8, 13, 16, 18, 24, 25, 34] {
             check_against_reference(Transform::Paper, true, n, 1e-3);
             check_against_reference(physics(), true, n, 1e-3);
         }
@@ -951,6 +978,19 @@ mod tests {
         assert_eq!(empty.prediction.n, 0);
         let mut ws = ArdWorkspace::default();
         let big = s.predict_in(&mut ws, &inputs(30, 1)).unwrap();
+        // a call of several chunks gives the bits of its chunks
+        let many = inputs(CHUNK_POINTS + 13, 4);
+        let whole = s.predict(&many).unwrap();
+        let tail = s.predict(&many[CHUNK_POINTS * D_RAW..]).unwrap();
+        assert_eq!(whole.prediction.n, CHUNK_POINTS + 13);
+        assert_eq!(
+            whole.prediction.std[CHUNK_POINTS * 5..],
+            tail.prediction.std[..]
+        );
+        assert_eq!(
+            whole.prediction.mean[CHUNK_POINTS * 5..],
+            tail.prediction.mean[..]
+        );
         let raw = inputs(11, 2);
         // a workspace that held a larger call gives the same bits as a fresh one
         assert_eq!(
@@ -958,6 +998,23 @@ mod tests {
             s.predict(&raw).unwrap()
         );
         assert_eq!(big.prediction.n, 30);
+    }
+
+    #[test]
+    fn a_point_has_the_same_bits_wherever_it_is_evaluated() {
+        // every sum runs along one lane in the training points' order, whatever the block,
+        // its lane, the pass over the bases or the number of points
+        let (train, outputs, scaling) = model(physics(), 37, 5, true);
+        let s = ArdRbfSurrogate::new(physics(), scaling, &train, 37, &outputs, 1e-3).unwrap();
+        let raw = inputs(34, 9);
+        let all = s.predict(&raw).unwrap();
+        for (from, to) in [(0, 1), (16, 18), (29, 34), (3, 11), (30, 34), (8, 34)] {
+            let part = s.predict(&raw[from * D_RAW..to * D_RAW]).unwrap();
+            let (a, b) = (&all.prediction, &part.prediction);
+            assert_eq!(a.mean[from * 5..to * 5], b.mean[..], "{from}..{to}");
+            assert_eq!(a.std[from * 5..to * 5], b.std[..], "{from}..{to}");
+            assert_eq!(all.needs_exact[from * 5..to * 5], part.needs_exact[..]);
+        }
     }
 
     #[test]
