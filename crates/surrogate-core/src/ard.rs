@@ -494,14 +494,24 @@ const BLOCKS_PER_PASS: usize = 3;
 
 /// The products of `NB` blocks of points with one tile: per block (COLS) lane vectors, column
 /// c the sum over the training points l, in their order, of k[l] * tile[l][c].
+///
+/// `ahead` is the tile read next (of the same length): one value of each of its 64-byte
+/// rows is loaded along the way, so that its cache lines come from memory while this tile is
+/// computed. Right after an LTD run the bases (12.7 MB) are out of the caches and the product,
+/// one cache line per 24 vector multiply-adds, waits on memory; the early loads measured
+/// ~0.4 ms less on that first call (~0.1 ms more when everything is cached).
 #[inline(always)]
 fn product_tile<const NB: usize>(
     k: [&[[f64; LANES]]; NB],
     tile: &[[f64; COLS]],
+    ahead: &[[f64; COLS]],
 ) -> [[[f64; LANES]; COLS]; NB] {
     let k = k.map(|kb| &kb[..tile.len()]); // one length: no bounds checks in the loop
+    let ahead = &ahead[..tile.len()];
     let mut acc = [[[0.0; LANES]; COLS]; NB];
+    let mut touch = 0.0;
     for (l, v) in tile.iter().enumerate() {
+        touch += ahead[l][0];
         for (ab, kb) in acc.iter_mut().zip(&k) {
             let kv = &kb[l];
             for (a, &w) in ab.iter_mut().zip(v) {
@@ -511,6 +521,7 @@ fn product_tile<const NB: usize>(
             }
         }
     }
+    std::hint::black_box(touch); // (the loads are for the cache, the sum for nothing)
     acc
 }
 
@@ -522,13 +533,14 @@ fn product_blocks<const NB: usize>(
     l: usize,
     first: usize,
     tile: &[[f64; COLS]],
+    ahead: &[[f64; COLS]],
     c0: usize,
     products: &mut [[f64; LANES]],
     n_blocks: usize,
 ) {
     let kb: [&[[f64; LANES]]; NB] =
         std::array::from_fn(|b| &k[(first + b) * l..(first + b + 1) * l]);
-    let acc = product_tile::<NB>(kb, tile);
+    let acc = product_tile::<NB>(kb, tile, ahead);
     for (b, ab) in acc.iter().enumerate() {
         for (c, a) in ab.iter().enumerate() {
             products[(c0 + c) * n_blocks + first + b] = *a;
@@ -631,14 +643,18 @@ fn std_of_output(
     let n_blocks = sum_sq.len();
     let tiles = &st.tiles[st.tile_start[j] * l..st.tile_start[j + 1] * l];
     let (k, products) = (&ws.k[..], &mut ws.products[..]);
+    let total = st.tiles.len() / l;
     for (t, tile) in tiles.chunks_exact(l).enumerate() {
+        let next = (st.tile_start[j] + t + 1).min(total - 1);
+        let ahead = &st.tiles[next * l..(next + 1) * l];
         let mut first = 0;
         while first < n_blocks {
             let nb = (n_blocks - first).min(BLOCKS_PER_PASS);
+            let c0 = t * COLS;
             match nb {
-                3 => product_blocks::<3>(k, l, first, tile, t * COLS, products, n_blocks),
-                2 => product_blocks::<2>(k, l, first, tile, t * COLS, products, n_blocks),
-                _ => product_blocks::<1>(k, l, first, tile, t * COLS, products, n_blocks),
+                3 => product_blocks::<3>(k, l, first, tile, ahead, c0, products, n_blocks),
+                2 => product_blocks::<2>(k, l, first, tile, ahead, c0, products, n_blocks),
+                _ => product_blocks::<1>(k, l, first, tile, ahead, c0, products, n_blocks),
             }
             first += nb;
         }
