@@ -15,14 +15,22 @@
 //! Cost and layout: the std product is n L r multiply-adds per output (~3 10^7 at the twin's
 //! 18 wagons and r ~ 150; the bases are ~12.7 MB), so it is arranged to read each basis once
 //! per call, front to back: every basis is stored as tiles of [`COLS`] columns, each tile its
-//! L rows contiguous (31 KB at L = 496), and up to [`BLOCKS_PER_PASS`] blocks of points pass
-//! over a tile together. As in the isotropic engine, points go in blocks of [`LANES`] with the points along the
-//! vector lanes: kernel values, dual sums, distances and the std product (the tile's columns
-//! broadcast, one accumulator vector per column) are all elementwise along the points, each
-//! sum over the training points in their order. No sum is split across lanes and no fused
-//! multiply-add is enabled, so every value has the same bits on every instruction set.
-//! (Vectorising the product along the basis columns instead would waste no padding lanes at
-//! 18 points, but LLVM leaves that form scalar: 4x slower when measured.)
+//! L rows contiguous (31 KB at L = 496), all tiles of all outputs one after the other, and up
+//! to [`BLOCKS_PER_PASS`] blocks of points pass over a tile together while the next tile is
+//! pulled into the cache. As in the isotropic engine, points go in blocks of [`LANES`] with
+//! the points along the vector lanes: kernel values, dual sums, distances and the std product
+//! (the tile's columns broadcast, one accumulator vector per column) are all elementwise along
+//! the points, each sum over the training points in their order. No sum is split across lanes
+//! and no fused multiply-add is enabled, so every value has the same bits on every
+//! instruction set, in every block, lane and chunk (tested). (Vectorising the product along
+//! the basis columns instead would waste no padding lanes at 18 points, but LLVM leaves that
+//! form scalar: slower when measured.)
+//!
+//! Against the numpy chain: the kernel values here come from direct differences (numpy's
+//! from an expanded product), the sums run in another order; the means agree to rounding
+//! (~1e-12 of their scale, ~1e-10 for the LS-SVM-ARD's large dual coefficients); the
+//! variance var = c + s - q keeps the rounding of q ~ c whole, ~1e-9 of c, so a std near the
+//! noise floor agrees to ~1e-7 relative, both engines as close to a long-double evaluation.
 
 use crate::{
     all_finite, exp_nonpositive, invalid, Prediction, Scaling, SurrogateResult, Transform, LANES,
