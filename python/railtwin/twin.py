@@ -390,6 +390,8 @@ class DigitalTwin:
         if vehicles is None:
             vehicles = np.arange(1, n + 1)
             vehicles.flags.writeable = False  # shared by every assessment of n wagons
+            if len(self._vehicles) > 64:  # (a bounded cache, like the limits')
+                self._vehicles.clear()
             self._vehicles[n] = vehicles
         return Assessment(
             vehicles=vehicles,
