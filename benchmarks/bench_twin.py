@@ -37,14 +37,15 @@ def main() -> None:
 
     print(
         f"{'model':>18} {'engine':>7} {'LTD ms':>8} {'assess ms':>10} {'assess/LTD':>11} "
-        f"{'features':>9} {'rest':>7} {'table() ms':>11}   (best of {args.repeat}, CPU time)"
+        f"{'features':>9} {'rest':>7} {'table() ms':>11} {'in the call: feat/pred/rest ms':>31}"
+        f"   (best of {args.repeat}, CPU time)"
     )
     for folder in args.models:
         twin = DigitalTwin.load(folder)
         ltd = ltd_run()
         twin.assess(ltd, track)  # one-off imports and set-up, paid once by an LTD code
         feature_matrix(ltd, track, twin.spec)
-        t_ltd, t_assess, t_feat, t_table = [], [], [], []
+        t_ltd, t_assess, t_feat, t_table, t_parts = [], [], [], [], []
         for _ in range(args.repeat):
             c0 = time.process_time()
             ltd = ltd_run()
@@ -56,6 +57,8 @@ def main() -> None:
             t_ltd.append(c1 - c0)
             t_assess.append(c2 - c1)
             t_table.append(c3 - c2)
+            parts = twin.last_timings  # wall time of the parts of that same assess
+            t_parts.append((parts["features_s"], parts["predict_s"], parts["limits_s"]))
             # the features alone, right after another run (the same cold caches)
             ltd = ltd_run()
             c4 = time.process_time()
@@ -63,10 +66,11 @@ def main() -> None:
             t_feat.append(time.process_time() - c4)
         ltd_s, tot, feat = min(t_ltd), min(t_assess), min(t_feat)
         name = folder.rstrip("/").split("/")[-1]
+        split = "/".join(f"{1e3 * min(p[k] for p in t_parts):.3f}" for k in range(3))
         print(
             f"{name:>18} {twin.engine:>7} {ltd_s * 1e3:8.1f} {tot * 1e3:10.3f} "
             f"{100 * tot / ltd_s:10.2f}% {100 * feat / ltd_s:8.2f}% "
-            f"{100 * max(tot - feat, 0.0) / ltd_s:6.2f}% {min(t_table) * 1e3:11.2f}"
+            f"{100 * max(tot - feat, 0.0) / ltd_s:6.2f}% {min(t_table) * 1e3:11.2f} {split:>31}"
         )
     print(
         "LTD = the whole railtwin.ltd.simulate call, assess = DigitalTwin.assess on its result, "
@@ -76,7 +80,9 @@ def main() -> None:
         "features (prediction, std, flags, limits), both as shares of the LTD run; engine "
         "'native' = one compiled call (LS-SVM, SVR, RBF GP, LS-SVM-ARD), 'python' = the kernel "
         "features then the numpy predictor (Matern GP); table() is extra, built only when a "
-        "table is wanted"
+        "table is wanted; in the call = DigitalTwin.last_timings of the same assess calls (wall "
+        "time, best of each part): the features, the prediction with its verdict, and the rest "
+        "(the Python around the compiled call)"
     )
 
 

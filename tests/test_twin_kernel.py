@@ -170,3 +170,18 @@ def test_the_axle_load_follows_the_consist_of_each_run(run, tmp_path_factory):
         [railtwin.en14363.limits(150e3, radius_m=radius)[c].value for c in twin.output_names],
         rtol=1e-12,
     )
+
+
+def test_last_timings_split_the_native_call(run, tmp_path_factory):
+    """The native engine reports the kernel's own split (features, prediction and verdict)
+    and the rest of assess, which add up to the total."""
+    ltd, feats = run
+    twin = _fit("lssvm", "paper", feats, tmp_path_factory)
+    assert np.isnan(twin._kernel.last_timings).all()  # before any call
+    twin.assess(ltd, TRACK)
+    t = twin.last_timings
+    assert set(t) == {"features_s", "predict_s", "limits_s", "total_s"}
+    assert all(np.isfinite(v) and v >= 0.0 for v in t.values())
+    assert t["features_s"] > 0.0 and t["predict_s"] > 0.0
+    assert t["features_s"] + t["predict_s"] <= t["total_s"]
+    assert t["features_s"] + t["predict_s"] + t["limits_s"] == pytest.approx(t["total_s"])

@@ -17,7 +17,6 @@ std s is taken as normal, so P(|y| > limit) = Phi((mu - limit) / s) + Phi((-limi
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 from functools import cached_property
@@ -467,10 +466,13 @@ class DigitalTwin:
             self._exact_std(x, pred, std, p_exc, lim, exact[0])
         out = self._assessment(x, pred, std, lim, util, p_exc, exceeded, in_range, dist, far)
         total = time.perf_counter() - t0
+        # the two compiled parts as the kernel timed them; "limits_s" is the rest (the Python
+        # around the call, the arrays handed over, any exact std)
+        features_s, predict_s = kernel.last_timings
         self.last_timings = {
-            "features_s": math.nan,
-            "predict_s": math.nan,
-            "limits_s": math.nan,
+            "features_s": features_s,
+            "predict_s": predict_s,
+            "limits_s": max(total - features_s - predict_s, 0.0),
             "total_s": total,
         }
         return out

@@ -4,6 +4,8 @@
 //! probability), or on given inputs (`predict`).
 
 use std::cell::RefCell;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
 
 use ltd_core::post::FeatureSettings;
 use numpy::ndarray::Array2;
@@ -55,6 +57,39 @@ pub struct PyTwinKernel {
     model: IsoRbfSurrogate,
     /// Processing settings of the features (the window and the curve come with each call).
     processing: FeatureSettings,
+    /// How long the parts of the last `assess` took.
+    timings: CallTimings,
+}
+
+/// The wall time of the two compiled parts of the last `assess` call (on any thread: the
+/// last one to finish), s, as f64 bits: the features and the prediction with its verdict.
+/// What `DigitalTwin.last_timings` reports for the native engines.
+#[derive(Debug)]
+pub(crate) struct CallTimings {
+    features_s: AtomicU64,
+    predict_s: AtomicU64,
+}
+
+impl CallTimings {
+    pub(crate) fn record(&self, features: Duration, predict: Duration) {
+        let bits = |d: Duration| d.as_secs_f64().to_bits();
+        self.features_s.store(bits(features), Ordering::Relaxed);
+        self.predict_s.store(bits(predict), Ordering::Relaxed);
+    }
+
+    /// (features, prediction and verdict), s; NaN before the first call.
+    pub(crate) fn get(&self) -> (f64, f64) {
+        let f = |a: &AtomicU64| f64::from_bits(a.load(Ordering::Relaxed));
+        (f(&self.features_s), f(&self.predict_s))
+    }
+
+    pub(crate) fn new() -> Self {
+        let nan = f64::NAN.to_bits();
+        Self {
+            features_s: AtomicU64::new(nan),
+            predict_s: AtomicU64::new(nan),
+        }
+    }
 }
 
 #[pymethods]
@@ -139,7 +174,11 @@ impl PyTwinKernel {
                 settle_s,
                 percentiles,
             );
-            Ok(Self { model, processing })
+            Ok(Self {
+                model,
+                processing,
+                timings: CallTimings::new(),
+            })
         })
     }
 
@@ -220,6 +259,7 @@ impl PyTwinKernel {
                     self.model.n_inputs()
                 )));
             }
+            let start = Instant::now();
             let (features, n) = twin_features(
                 py,
                 &self.processing,
@@ -232,6 +272,7 @@ impl PyTwinKernel {
                 sample_rate_hz,
                 check,
             )?;
+            let featured = Instant::now();
             let p = self.run(py, &features)?;
             let lim = Limits {
                 // (a numpy array read as a sequence would make a Python float of each value)
@@ -239,6 +280,7 @@ impl PyTwinKernel {
                 distance_threshold,
             };
             let v = p.verdict(&lim).map_err(surrogate_error)?;
+            self.timings.record(featured - start, featured.elapsed());
             let m = p.m;
             PyTuple::new(
                 py,
@@ -255,6 +297,12 @@ impl PyTwinKernel {
                 ],
             )
         })
+    }
+
+    /// (features, prediction and verdict) wall time of the last `assess`, s (NaN before one).
+    #[getter]
+    fn last_timings(&self) -> (f64, f64) {
+        self.timings.get()
     }
 
     fn __repr__(&self) -> String {

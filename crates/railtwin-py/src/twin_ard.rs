@@ -5,6 +5,7 @@
 //! Python to fill with the exact variance (`ARDPredictor`'s Cholesky factors live there).
 
 use std::cell::RefCell;
+use std::time::Instant;
 
 use ltd_core::post::FeatureSettings;
 use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};
@@ -16,7 +17,7 @@ use surrogate_core::{
 
 use crate::error::{guard, invalid_input};
 use crate::twin::{
-    array2, processing_of, rows2, surrogate_error, transform_of, twin_features, vec1,
+    array2, processing_of, rows2, surrogate_error, transform_of, twin_features, vec1, CallTimings,
 };
 
 thread_local! {
@@ -30,6 +31,8 @@ thread_local! {
 pub struct PyArdTwinKernel {
     model: ArdRbfSurrogate,
     processing: FeatureSettings,
+    /// How long the parts of the last `assess` took.
+    timings: CallTimings,
 }
 
 /// The (n, m) needs-exact mask, or None when no entry needs the exact variance (the common
@@ -166,7 +169,11 @@ impl PyArdTwinKernel {
                 settle_s,
                 percentiles,
             );
-            Ok(Self { model, processing })
+            Ok(Self {
+                model,
+                processing,
+                timings: CallTimings::new(),
+            })
         })
     }
 
@@ -255,6 +262,7 @@ impl PyArdTwinKernel {
                     self.model.n_inputs()
                 )));
             }
+            let start = Instant::now();
             let (features, n) = twin_features(
                 py,
                 &self.processing,
@@ -267,12 +275,14 @@ impl PyArdTwinKernel {
                 sample_rate_hz,
                 check,
             )?;
+            let featured = Instant::now();
             let mut r = self.run(py, &features)?;
             let lim = Limits {
                 limit: limits.as_array().to_vec(),
                 distance_threshold,
             };
             let v = r.prediction.verdict(&lim).map_err(surrogate_error)?;
+            self.timings.record(featured - start, featured.elapsed());
             let exact = needs_exact_of(py, &mut r)?;
             let p = r.prediction;
             let m = p.m;
@@ -292,6 +302,12 @@ impl PyArdTwinKernel {
                 ],
             )
         })
+    }
+
+    /// (features, prediction and verdict) wall time of the last `assess`, s (NaN before one).
+    #[getter]
+    fn last_timings(&self) -> (f64, f64) {
+        self.timings.get()
     }
 
     fn __repr__(&self) -> String {
