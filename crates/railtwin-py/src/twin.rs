@@ -253,49 +253,22 @@ impl PyTwinKernel {
         check: bool,
     ) -> PyResult<Bound<'py, PyTuple>> {
         guard(|| {
-            if self.model.n_inputs() != 9 {
-                return Err(invalid_input(format!(
-                    "the twin's features are 9 inputs, the model takes {}",
-                    self.model.n_inputs()
-                )));
-            }
-            let start = Instant::now();
-            let (features, n) = twin_features(
-                py,
-                &self.processing,
-                &time,
-                &position,
-                &coupler_force,
+            let call = AssessCall {
+                processing: &self.processing,
+                timings: &self.timings,
+                n_inputs: self.model.n_inputs(),
+                time: &time,
+                position: &position,
+                coupler_force: &coupler_force,
                 window,
                 curve,
                 curve_row,
+                limits: &limits,
+                distance_threshold,
                 sample_rate_hz,
                 check,
-            )?;
-            let featured = Instant::now();
-            let p = self.run(py, &features)?;
-            let lim = Limits {
-                // (a numpy array read as a sequence would make a Python float of each value)
-                limit: limits.as_array().to_vec(),
-                distance_threshold,
             };
-            let v = p.verdict(&lim).map_err(surrogate_error)?;
-            self.timings.record(featured - start, featured.elapsed());
-            let m = p.m;
-            PyTuple::new(
-                py,
-                [
-                    array2(py, features, n, 9)?.into_any(),
-                    array2(py, p.mean, n, m)?.into_any(),
-                    array2(py, p.std, n, m)?.into_any(),
-                    array2(py, v.utilisation, n, m)?.into_any(),
-                    array2(py, v.p_exceed, n, m)?.into_any(),
-                    array2(py, v.exceeded, n, m)?.into_any(),
-                    array2(py, p.outside.iter().map(|&o| !o).collect(), n, 9)?.into_any(),
-                    p.distance.into_pyarray(py).into_any(),
-                    v.extrapolated.into_pyarray(py).into_any(),
-                ],
-            )
+            call.run(py, |features| Ok((self.run(py, features)?, None)))
         })
     }
 
@@ -313,6 +286,79 @@ impl PyTwinKernel {
             self.model.n_train(),
             self.model.n_widths()
         )
+    }
+}
+
+/// One `assess` call of either twin kernel: what comes from Python (the LTD record, the
+/// track's window, curve and curve row, the limits) and what the kernel holds (its feature
+/// settings, the model's input count, its timings).
+pub(crate) struct AssessCall<'a, 'py> {
+    pub(crate) processing: &'a FeatureSettings,
+    pub(crate) timings: &'a CallTimings,
+    pub(crate) n_inputs: usize,
+    pub(crate) time: &'a PyReadonlyArray1<'py, f64>,
+    pub(crate) position: &'a PyReadonlyArray2<'py, f64>,
+    pub(crate) coupler_force: &'a PyReadonlyArray2<'py, f64>,
+    pub(crate) window: (f64, f64),
+    pub(crate) curve: (f64, f64),
+    pub(crate) curve_row: [f64; 4],
+    pub(crate) limits: &'a PyReadonlyArray1<'py, f64>,
+    pub(crate) distance_threshold: f64,
+    pub(crate) sample_rate_hz: Option<f64>,
+    pub(crate) check: bool,
+}
+
+impl<'py> AssessCall<'_, 'py> {
+    /// The features, `predict` on them (the prediction, and an extra object for the tuple's
+    /// end, if any), the verdict against the limits; the two parts timed. Returns the tuple of
+    /// `TwinKernel.assess` (with the extra appended).
+    pub(crate) fn run(
+        &self,
+        py: Python<'py>,
+        predict: impl FnOnce(&[f64]) -> PyResult<(Prediction, Option<Bound<'py, PyAny>>)>,
+    ) -> PyResult<Bound<'py, PyTuple>> {
+        if self.n_inputs != 9 {
+            return Err(invalid_input(format!(
+                "the twin's features are 9 inputs, the model takes {}",
+                self.n_inputs
+            )));
+        }
+        let start = Instant::now();
+        let (features, n) = twin_features(
+            py,
+            self.processing,
+            self.time,
+            self.position,
+            self.coupler_force,
+            self.window,
+            self.curve,
+            self.curve_row,
+            self.sample_rate_hz,
+            self.check,
+        )?;
+        let featured = Instant::now();
+        let (p, extra) = predict(&features)?;
+        let lim = Limits {
+            // (a numpy array read as a sequence would make a Python float of each value)
+            limit: self.limits.as_array().to_vec(),
+            distance_threshold: self.distance_threshold,
+        };
+        let v = p.verdict(&lim).map_err(surrogate_error)?;
+        self.timings.record(featured - start, featured.elapsed());
+        let m = p.m;
+        let mut items = vec![
+            array2(py, features, n, 9)?.into_any(),
+            array2(py, p.mean, n, m)?.into_any(),
+            array2(py, p.std, n, m)?.into_any(),
+            array2(py, v.utilisation, n, m)?.into_any(),
+            array2(py, v.p_exceed, n, m)?.into_any(),
+            array2(py, v.exceeded, n, m)?.into_any(),
+            array2(py, p.outside.iter().map(|&o| !o).collect(), n, 9)?.into_any(),
+            p.distance.into_pyarray(py).into_any(),
+            v.extrapolated.into_pyarray(py).into_any(),
+        ];
+        items.extend(extra);
+        PyTuple::new(py, items)
     }
 }
 

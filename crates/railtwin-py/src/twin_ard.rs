@@ -5,19 +5,18 @@
 //! Python to fill with the exact variance (`ARDPredictor`'s Cholesky factors live there).
 
 use std::cell::RefCell;
-use std::time::Instant;
 
 use ltd_core::post::FeatureSettings;
 use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 use surrogate_core::{
-    ArdOutput, ArdPrediction, ArdRbfSurrogate, ArdStdBasis, ArdWorkspace, Limits, Scaling,
+    ArdOutput, ArdPrediction, ArdRbfSurrogate, ArdStdBasis, ArdWorkspace, Scaling,
 };
 
 use crate::error::{guard, invalid_input};
 use crate::twin::{
-    array2, processing_of, rows2, surrogate_error, transform_of, twin_features, vec1, CallTimings,
+    array2, processing_of, rows2, surrogate_error, transform_of, vec1, AssessCall, CallTimings,
 };
 
 thread_local! {
@@ -256,51 +255,26 @@ impl PyArdTwinKernel {
         check: bool,
     ) -> PyResult<Bound<'py, PyTuple>> {
         guard(|| {
-            if self.model.n_inputs() != 9 {
-                return Err(invalid_input(format!(
-                    "the twin's features are 9 inputs, the model takes {}",
-                    self.model.n_inputs()
-                )));
-            }
-            let start = Instant::now();
-            let (features, n) = twin_features(
-                py,
-                &self.processing,
-                &time,
-                &position,
-                &coupler_force,
+            let call = AssessCall {
+                processing: &self.processing,
+                timings: &self.timings,
+                n_inputs: self.model.n_inputs(),
+                time: &time,
+                position: &position,
+                coupler_force: &coupler_force,
                 window,
                 curve,
                 curve_row,
+                limits: &limits,
+                distance_threshold,
                 sample_rate_hz,
                 check,
-            )?;
-            let featured = Instant::now();
-            let mut r = self.run(py, &features)?;
-            let lim = Limits {
-                limit: limits.as_array().to_vec(),
-                distance_threshold,
             };
-            let v = r.prediction.verdict(&lim).map_err(surrogate_error)?;
-            self.timings.record(featured - start, featured.elapsed());
-            let exact = needs_exact_of(py, &mut r)?;
-            let p = r.prediction;
-            let m = p.m;
-            PyTuple::new(
-                py,
-                [
-                    array2(py, features, n, 9)?.into_any(),
-                    array2(py, p.mean, n, m)?.into_any(),
-                    array2(py, p.std, n, m)?.into_any(),
-                    array2(py, v.utilisation, n, m)?.into_any(),
-                    array2(py, v.p_exceed, n, m)?.into_any(),
-                    array2(py, v.exceeded, n, m)?.into_any(),
-                    array2(py, p.outside.iter().map(|&o| !o).collect(), n, 9)?.into_any(),
-                    p.distance.into_pyarray(py).into_any(),
-                    v.extrapolated.into_pyarray(py).into_any(),
-                    exact,
-                ],
-            )
+            call.run(py, |features| {
+                let mut r = self.run(py, features)?;
+                let exact = needs_exact_of(py, &mut r)?;
+                Ok((r.prediction, Some(exact)))
+            })
         })
     }
 
