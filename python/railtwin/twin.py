@@ -553,31 +553,37 @@ def _native_kernel(surrogate: Any, spec: FeatureSpec) -> Any:
     if method not in ("lssvm", "svr"):
         return None
     models = surrogate.models_
-    transform = str(surrogate.inputs)
-    physics = _physics_columns(surrogate)
-    settings = spec.kernel_settings()
     return TwinKernel(
-        transform=transform,
-        raw_min=np.asarray(surrogate.input_min_, dtype=float),
-        raw_max=np.asarray(surrogate.input_max_, dtype=float),
-        feature_mean=np.asarray(surrogate.input_mean_, dtype=float),
-        feature_scale=np.asarray(surrogate.input_scale_, dtype=float),
-        output_mean=np.asarray(surrogate.output_mean_, dtype=float),
-        output_scale=np.asarray(surrogate.output_scale_, dtype=float),
         train=np.ascontiguousarray(surrogate.X_train_scaled_, dtype=float),
         sigma=[float(mo.sigma) for mo in models],
         support=[np.asarray(mo.support, dtype=np.int64).tolist() for mo in models],
         dual_coef=[np.asarray(mo.dual_coef, dtype=float).tolist() for mo in models],
         intercept=[float(mo.intercept) for mo in models],
         residual_std=[float(mo.residual_std) for mo in models],
-        cutoff_hz=settings["cutoff_hz"],
-        order=settings["order"],
-        sliding_window_m=settings["sliding_window_m"],
-        grid_step_m=settings["grid_step_m"],
-        settle_s=settings["settle_s"],
-        percentiles=settings["percentiles"],
-        physics_columns=physics,
+        **_kernel_common(surrogate, spec),
     )
+
+
+def _kernel_common(surrogate: Any, spec: FeatureSpec) -> dict[str, Any]:
+    """The arguments both native kernels take alike: the input transform, the training range,
+    the standardisation and the feature processing settings."""
+    settings = spec.kernel_settings()
+    return {
+        "transform": str(surrogate.inputs),
+        "raw_min": np.asarray(surrogate.input_min_, dtype=float),
+        "raw_max": np.asarray(surrogate.input_max_, dtype=float),
+        "feature_mean": np.asarray(surrogate.input_mean_, dtype=float),
+        "feature_scale": np.asarray(surrogate.input_scale_, dtype=float),
+        "output_mean": np.asarray(surrogate.output_mean_, dtype=float),
+        "output_scale": np.asarray(surrogate.output_scale_, dtype=float),
+        "cutoff_hz": settings["cutoff_hz"],
+        "order": settings["order"],
+        "sliding_window_m": settings["sliding_window_m"],
+        "grid_step_m": settings["grid_step_m"],
+        "settle_s": settings["settle_s"],
+        "percentiles": settings["percentiles"],
+        "physics_columns": _physics_columns(surrogate),
+    }
 
 
 def _physics_columns(surrogate: Any) -> tuple[int, int, int] | None:
@@ -615,15 +621,7 @@ def _native_ard_kernel(surrogate: Any, spec: FeatureSpec) -> Any:
             "std_eigenvalues": [np.asarray(o.std_eigenvalues, dtype=float) for o in outputs],
             "std_rtol": predictor.std_rtol,
         }
-    settings = spec.kernel_settings()
     return ArdTwinKernel(
-        transform=str(surrogate.inputs),
-        raw_min=np.asarray(surrogate.input_min_, dtype=float),
-        raw_max=np.asarray(surrogate.input_max_, dtype=float),
-        feature_mean=np.asarray(surrogate.input_mean_, dtype=float),
-        feature_scale=np.asarray(surrogate.input_scale_, dtype=float),
-        output_mean=np.asarray(surrogate.output_mean_, dtype=float),
-        output_scale=np.asarray(surrogate.output_scale_, dtype=float),
         train=np.ascontiguousarray(predictor.X_train, dtype=float),
         length_scale=np.array([o.length_scale for o in outputs], dtype=float),
         amplitude=np.array([o.amplitude for o in outputs], dtype=float),
@@ -633,13 +631,7 @@ def _native_ard_kernel(surrogate: Any, spec: FeatureSpec) -> Any:
         residual_std=np.array(
             [0.0 if gp else mo.residual_std for mo in surrogate.models_], dtype=float
         ),
-        cutoff_hz=settings["cutoff_hz"],
-        order=settings["order"],
-        sliding_window_m=settings["sliding_window_m"],
-        grid_step_m=settings["grid_step_m"],
-        settle_s=settings["settle_s"],
-        percentiles=settings["percentiles"],
-        physics_columns=_physics_columns(surrogate),
+        **_kernel_common(surrogate, spec),
         **std,
     )
 
