@@ -704,24 +704,13 @@ mod dispatch {
     #[cfg(target_arch = "x86_64")]
     #[allow(unsafe_code)]
     pub(super) fn run(s: &ArdRbfSurrogate, ws: &mut ArdWorkspace) {
-        use std::sync::OnceLock;
-        static LEVEL: OnceLock<u8> = OnceLock::new();
-        let level = *LEVEL.get_or_init(|| {
-            if std::env::var_os("RAILTWIN_NO_SIMD").is_some() {
-                0
-            } else if is_x86_feature_detected!("avx512f") {
-                2
-            } else if is_x86_feature_detected!("avx2") {
-                1
-            } else {
-                0
-            }
-        });
-        // SAFETY: each branch runs only where the CPU reports the features it was compiled for.
+        use crate::dispatch::{level, supported, AVX2, AVX512};
+        // SAFETY: each branch runs only where the CPU reports the features it was compiled for
+        // (`supported` asks the CPU; `level` never exceeds it).
         unsafe {
-            match level {
-                2 => run_avx512(s, ws),
-                1 => run_avx2(s, ws),
+            match level().min(supported()) {
+                AVX512 => run_avx512(s, ws),
+                AVX2 => run_avx2(s, ws),
                 _ => run_body(s, ws),
             }
         }

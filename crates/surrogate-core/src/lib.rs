@@ -668,13 +668,13 @@ mod dispatch {
 
     /// Instruction-set levels of the block code: the generic build (SSE2 on x86_64), AVX2 and
     /// AVX-512.
-    pub(super) const GENERIC: u8 = 0;
-    pub(super) const AVX2: u8 = 1;
-    pub(super) const AVX512: u8 = 2;
+    pub(crate) const GENERIC: u8 = 0;
+    pub(crate) const AVX2: u8 = 1;
+    pub(crate) const AVX512: u8 = 2;
 
     /// The highest level the CPU has.
     #[cfg(target_arch = "x86_64")]
-    fn supported() -> u8 {
+    pub(crate) fn supported() -> u8 {
         use std::sync::OnceLock;
         static SUPPORTED: OnceLock<u8> = OnceLock::new();
         *SUPPORTED.get_or_init(|| {
@@ -689,17 +689,23 @@ mod dispatch {
     }
 
     #[cfg(not(target_arch = "x86_64"))]
-    fn supported() -> u8 {
+    pub(crate) fn supported() -> u8 {
         GENERIC
     }
 
-    /// The level the predictions use: the highest the CPU has, or the generic code when the
-    /// environment sets `RAILTWIN_NO_SIMD`.
-    pub(super) fn level() -> u8 {
+    /// Whether a value of `RAILTWIN_NO_SIMD` asks for the generic code: set to anything but
+    /// empty or `0`, the rule of `ltd_core::post`'s dispatch too (one switch for the process).
+    pub(crate) fn simd_disabled(value: Option<&std::ffi::OsStr>) -> bool {
+        value.is_some_and(|v| !v.is_empty() && v != "0")
+    }
+
+    /// The level the predictions use (the isotropic and the ARD engines alike): the highest the
+    /// CPU has, or the generic code when the environment sets `RAILTWIN_NO_SIMD`.
+    pub(crate) fn level() -> u8 {
         use std::sync::OnceLock;
         static LEVEL: OnceLock<u8> = OnceLock::new();
         *LEVEL.get_or_init(|| {
-            if std::env::var_os("RAILTWIN_NO_SIMD").is_some() {
+            if simd_disabled(std::env::var_os("RAILTWIN_NO_SIMD").as_deref()) {
                 GENERIC
             } else {
                 supported()

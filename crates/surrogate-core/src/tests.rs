@@ -352,3 +352,15 @@ fn bad_models_and_inputs_are_refused() {
     };
     assert!(p.verdict(&lim).is_err()); // 1 limit for 2 outputs
 }
+
+#[test]
+fn the_simd_switch_reads_as_ltd_cores() {
+    use crate::dispatch::simd_disabled;
+    use std::ffi::OsStr;
+    assert!(!simd_disabled(None));
+    assert!(!simd_disabled(Some(OsStr::new(""))));
+    assert!(!simd_disabled(Some(OsStr::new("0"))));
+    for on in ["1", "yes", "true", "00"] {
+        assert!(simd_disabled(Some(OsStr::new(on))), "{on}");
+    }
+}

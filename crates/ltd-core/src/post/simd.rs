@@ -38,8 +38,7 @@ pub enum SimdLevel {
 fn detected() -> SimdLevel {
     static LEVEL: OnceLock<SimdLevel> = OnceLock::new();
     *LEVEL.get_or_init(|| {
-        let off = std::env::var_os("RAILTWIN_NO_SIMD").is_some_and(|v| !v.is_empty() && v != "0");
-        if off {
+        if simd_disabled(std::env::var_os("RAILTWIN_NO_SIMD").as_deref()) {
             return SimdLevel::Generic;
         }
         #[cfg(target_arch = "x86_64")]
@@ -50,6 +49,12 @@ fn detected() -> SimdLevel {
         }
         SimdLevel::Generic
     })
+}
+
+/// Whether a value of `RAILTWIN_NO_SIMD` asks for the generic path: set to anything but empty
+/// or `0` (surrogate-core's dispatch reads the switch by the same rule).
+pub(crate) fn simd_disabled(value: Option<&std::ffi::OsStr>) -> bool {
+    value.is_some_and(|v| !v.is_empty() && v != "0")
 }
 
 thread_local! {
@@ -106,3 +111,19 @@ macro_rules! multiversion {
     };
 }
 pub(super) use multiversion;
+
+#[cfg(test)]
+mod switch_tests {
+    use super::simd_disabled;
+    use std::ffi::OsStr;
+
+    #[test]
+    fn the_switch_is_off_unless_set_to_something_but_0() {
+        assert!(!simd_disabled(None));
+        assert!(!simd_disabled(Some(OsStr::new(""))));
+        assert!(!simd_disabled(Some(OsStr::new("0"))));
+        for on in ["1", "yes", "true", "00"] {
+            assert!(simd_disabled(Some(OsStr::new(on))), "{on}");
+        }
+    }
+}
