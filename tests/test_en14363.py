@@ -113,6 +113,21 @@ def test_process_filters_in_time_then_averages_in_distance():
     np.testing.assert_allclose(y[inner], slow[inner], atol=5e-4)
 
 
+def test_process_passes_the_filter_order_on():
+    """process() with an order equals lowpass() of that order followed by the sliding mean,
+    and a different order gives a different result (the argument is not ignored)."""
+    t = np.arange(0.0, 20.0, 1.0 / FS)
+    s = 100.0 + 10.0 * t
+    x = np.sin(2 * np.pi * 18.0 * t) + 0.01 * s  # near the cut-off: the order matters
+    for order in (2, 4, 8):
+        want = en14363.sliding_mean(en14363.lowpass(x, FS, order=order), s)
+        np.testing.assert_array_equal(en14363.process(x, s, sample_rate_hz=FS, order=order), want)
+    assert not np.allclose(en14363.process(x, s, t, order=2), en14363.process(x, s, t, order=8))
+    np.testing.assert_array_equal(en14363.process(x, s, t), en14363.process(x, s, t, order=4))
+    with pytest.raises(InvalidInputError):
+        en14363.process(x, s, t, order=3)
+
+
 def test_low_sample_rate_skips_filter():
     t = np.arange(0.0, 30.0, 1.0 / 40.0)  # Nyquist 20 Hz: nothing above the cut-off exists
     x = np.sin(2 * np.pi * 15.0 * t)

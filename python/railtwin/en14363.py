@@ -341,12 +341,14 @@ def process(
     cutoff_hz: float = CUTOFF_HZ,
     window_m: float = SLIDING_WINDOW_M,
     at: np.ndarray | None = None,
+    order: int = FILTER_ORDER,
 ) -> np.ndarray:
     """EN 14363 processing: 20 Hz zero-phase low-pass in time, then 2 m sliding mean in distance.
 
     ``signal`` (n,) or (n, k) sampled uniformly in ``time`` (n,) s (or at ``sample_rate_hz``);
     ``position`` (n,) or (n, k) of the vehicle centre along the track, m, non-decreasing.
-    ``at``: where to evaluate the sliding mean (see :func:`sliding_mean`). Raises
+    ``at``: where to evaluate the sliding mean (see :func:`sliding_mean`); ``cutoff_hz`` and
+    ``order`` the low-pass's (see :func:`lowpass`), ``window_m`` the sliding mean's. Raises
     :class:`~railtwin.errors.InvalidInputError` for NaNs, a non-monotonic position, a record
     shorter than the window or non-uniform time samples.
     """
@@ -355,7 +357,7 @@ def process(
         raise InvalidInputError(f"signal must be (n,) or (n, k) with n >= 2, got {x.shape}")
     _finite("signal", x)
     fs = _sample_rate(time, sample_rate_hz, x.shape[0])
-    return sliding_mean(lowpass(x, fs, cutoff_hz), position, window_m, at)
+    return sliding_mean(lowpass(x, fs, cutoff_hz, order), position, window_m, at)
 
 
 def _stat_input(x: np.ndarray) -> np.ndarray:
