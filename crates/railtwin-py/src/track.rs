@@ -99,15 +99,13 @@ impl PyTrack {
                 sections.get_type().name()?
             )));
         }
-        let toml::Value::Array(items) = py_to_value(sections, "sections")? else {
-            unreachable!("a list or tuple converts to an array")
-        };
         // one section at a time, so that the message names the bad one
-        let secs = items
-            .into_iter()
+        let secs = sections
+            .try_iter()?
             .enumerate()
             .map(|(i, item)| {
-                Section::deserialize(item).map_err(|e| {
+                let value = py_to_value(&item?, &format!("sections[{i}]"))?;
+                Section::deserialize(value).map_err(|e| {
                     invalid_input(format!(
                         "malformed track section {i}: {}",
                         e.to_string().trim_end().replace('\n', " ")

@@ -156,14 +156,14 @@ impl PyTwinKernel {
                 })
                 .collect();
             let (train, l, _) = rows2(&train);
-            let scaling = Scaling {
-                raw_min: vec1(&raw_min),
-                raw_max: vec1(&raw_max),
-                feature_mean: vec1(&feature_mean),
-                feature_scale: vec1(&feature_scale),
-                output_mean: vec1(&output_mean),
-                output_scale: vec1(&output_scale),
-            };
+            let scaling = scaling_of([
+                &raw_min,
+                &raw_max,
+                &feature_mean,
+                &feature_scale,
+                &output_mean,
+                &output_scale,
+            ]);
             let model = IsoRbfSurrogate::new(transform, scaling, &train, l, &outputs)
                 .map_err(surrogate_error)?;
             let processing = processing_of(
@@ -401,6 +401,20 @@ pub(crate) fn twin_features(
         features.extend_from_slice(r);
     }
     Ok((features, n))
+}
+
+/// The inputs' training range and the standardisation from the constructor arguments of both
+/// twin kernels: raw_min, raw_max, feature_mean, feature_scale, output_mean, output_scale.
+pub(crate) fn scaling_of(a: [&PyReadonlyArray1<'_, f64>; 6]) -> Scaling {
+    let [raw_min, raw_max, feature_mean, feature_scale, output_mean, output_scale] = a.map(vec1);
+    Scaling {
+        raw_min,
+        raw_max,
+        feature_mean,
+        feature_scale,
+        output_mean,
+        output_scale,
+    }
 }
 
 /// The model transform from the constructor arguments of both twin kernels.

@@ -10,13 +10,12 @@ use ltd_core::post::FeatureSettings;
 use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
-use surrogate_core::{
-    ArdOutput, ArdPrediction, ArdRbfSurrogate, ArdStdBasis, ArdWorkspace, Scaling,
-};
+use surrogate_core::{ArdOutput, ArdPrediction, ArdRbfSurrogate, ArdStdBasis, ArdWorkspace};
 
 use crate::error::{guard, invalid_input};
 use crate::twin::{
-    array2, processing_of, rows2, surrogate_error, transform_of, vec1, AssessCall, CallTimings,
+    array2, processing_of, rows2, scaling_of, surrogate_error, transform_of, vec1, AssessCall,
+    CallTimings,
 };
 
 thread_local! {
@@ -150,14 +149,14 @@ impl PyArdTwinKernel {
                     std_basis: bases.as_mut().and_then(Iterator::next),
                 })
                 .collect();
-            let scaling = Scaling {
-                raw_min: vec1(&raw_min),
-                raw_max: vec1(&raw_max),
-                feature_mean: vec1(&feature_mean),
-                feature_scale: vec1(&feature_scale),
-                output_mean: vec1(&output_mean),
-                output_scale: vec1(&output_scale),
-            };
+            let scaling = scaling_of([
+                &raw_min,
+                &raw_max,
+                &feature_mean,
+                &feature_scale,
+                &output_mean,
+                &output_scale,
+            ]);
             let model = ArdRbfSurrogate::new(transform, scaling, &train, l, &outputs, std_rtol)
                 .map_err(surrogate_error)?;
             let processing = processing_of(
