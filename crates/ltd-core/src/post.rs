@@ -507,8 +507,10 @@ pub fn wagon_features(
 pub struct FeatureWorkspace {
     /// Sample-major block of all couplers' segments, filtered in place.
     block: Vec<f64>,
-    /// The filtered segments, coupler-major.
-    filt: Vec<f64>,
+    /// The filtered segments of the two couplers of the current wagon (see `copy_out`).
+    segments: [Vec<f64>; 2],
+    /// The current wagon's positions at its rows.
+    pos: Vec<f64>,
     /// Offsets of [`Record::gather`].
     offs: Vec<usize>,
     /// Keys of the percentiles' selection band.
@@ -684,17 +686,16 @@ fn features_body(
     if let Some(f) = filter {
         filter::filter_block_at(level, f, block, stride, c_len);
     }
-    // out to filt[c * c_len ..][..c_len], coupler by coupler: one strided read stream (the
-    // block is in cache, just filtered) and one sequential write stream at a time
-    ws.filt.resize(n_w * c_len, 0.0);
+    // the filtered sample s of coupler c: rows[(pad + s) * stride + c]; each coupler's segment
+    // is copied out just before its first wagon needs it, into the one of two small buffers
+    // that its previous coupler no longer uses (reused from wagon to wagon, so they stay in
+    // cache, where a coupler-major copy of the whole block would be written to cold memory
+    // after every LTD run)
     let rows = &block[pad * stride..];
-    for (c, seg) in ws.filt.chunks_exact_mut(c_len).take(n_w).enumerate() {
-        for (d, &x) in seg.iter_mut().zip(rows[c..].iter().step_by(stride)) {
-            *d = x;
-        }
-    }
-    let filt = &ws.filt[..];
-
+    let copy_out = |c: usize, seg: &mut Vec<f64>| {
+        seg.clear();
+        seg.extend(rows[c..].iter().step_by(stride).take(c_len));
+    };
     let grid_key = (
         set.window_start_m.to_bits(),
         set.grid_step_m.to_bits(),
@@ -711,27 +712,32 @@ fn features_body(
         ws.grid = Some((grid_key, g));
     }
     let grid = &mut ws.grid.as_mut().expect("grid just set").1;
-    // every wagon's positions at its rows (wagon w: pos_all[w * len..][..len]), in the block's
-    // memory, free now (a smaller working set: the records stay in L2 more often)
-    let pos_all = &mut ws.block[..n_w * len];
-    position_m.gather(1, &i0[..n_w], len, pos_all, 1, len, &mut ws.offs);
-    let pos_all = &ws.block[..n_w * len];
     ws.mean_front.resize(n_q, 0.0);
     ws.mean_rear.resize(n_q, 0.0);
     let (mean_front, mean_rear) = (&mut ws.mean_front[..], &mut ws.mean_rear[..]);
     let pct = [set.percentiles[0], 50.0, set.percentiles[1]];
     let mut stats = [0.0; 3];
     let mut out = Vec::with_capacity(n_w);
+    let [seg_a, seg_b] = &mut ws.segments;
+    copy_out(0, seg_a);
     for w in 0..n_w {
         // rows i0 + i, clipped to the record's end: a direct run, then the last row repeated
-        let pos = &pos_all[w * len..(w + 1) * len];
+        ws.pos.resize(len, 0.0);
+        position_m.gather(w + 1, &i0[w..w + 1], len, &mut ws.pos, 1, len, &mut ws.offs);
+        let pos = &ws.pos[..len];
         let direct = len.min(n_t - i0[w].min(last));
         // wagon w sees coupler w in front and coupler w + 1 behind, at its own rows (both
         // couplers' segments start at or before the wagon's first row)
-        let f_seg = &filt[w * c_len..(w + 1) * c_len];
+        let (f_seg, r_seg) = if w % 2 == 0 {
+            (&mut *seg_a, &mut *seg_b)
+        } else {
+            (&mut *seg_b, &mut *seg_a)
+        };
+        if w + 1 < n_w {
+            copy_out(w + 1, r_seg);
+        }
         let front = seen(f_seg, i0[w] - start[w], direct, len, &mut ws.front);
         let rear = if w + 1 < n_w {
-            let r_seg = &filt[(w + 1) * c_len..(w + 2) * c_len];
             seen(r_seg, i0[w] - start[w + 1], direct, len, &mut ws.rear)
         } else {
             ws.rear.clear();

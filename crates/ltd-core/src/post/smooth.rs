@@ -454,8 +454,12 @@ fn ends_and_pair(
 fn count_block(c: &[f64], lo: i64, hi: i64, below: &mut [u64; W], within: &mut [u64; W]) {
     for l in 0..W {
         let k = key(c[l]);
-        below[l] += u64::from(k < lo);
-        within[l] += u64::from((k >= lo) & (k <= hi));
+        // each test as a whole-lane mask (0 or all ones), subtracted: the vector compares'
+        // own results, with no narrowing of booleans and widening back
+        let is_below = -i64::from(k < lo);
+        let not_above = -i64::from(k <= hi);
+        below[l] = below[l].wrapping_sub(is_below as u64);
+        within[l] = within[l].wrapping_sub((!is_below & not_above) as u64);
     }
 }
 
