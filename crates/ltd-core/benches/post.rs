@@ -76,21 +76,36 @@ fn bench(c: &mut Criterion) {
     };
     let (t_feat, t_feat_g) = both(&mut features);
     // the kernel as the twin meets it: right after another LTD run, which has evicted the
-    // workspace and most of the record from the caches (best of alternating runs)
-    let mut ws_cold = FeatureWorkspace::default();
-    let t_cold = (0..40)
-        .map(|_| {
-            let fresh = run();
-            let pos = Record::new(&fresh.position_m, n_t, n_v, Layout::RowMajor).unwrap();
-            let force =
-                Record::new(&fresh.coupler_force_n, n_t, n_v - 1, Layout::RowMajor).unwrap();
+    // workspace and most of the record from the caches (best of alternating runs); then the
+    // same after the record alone was brought back into cache (by a call with another
+    // workspace), and after both were (the same call twice): how much of the first figure is
+    // memory the LTD run evicted, and whether it is the record or the kernel's own buffers
+    let (mut ws_cold, mut ws_other) = (FeatureWorkspace::default(), FeatureWorkspace::default());
+    let (mut t_cold, mut t_record_warm, mut t_all_warm) =
+        (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+    for round in 0..120 {
+        let fresh = run();
+        let pos = Record::new(&fresh.position_m, n_t, n_v, Layout::RowMajor).unwrap();
+        let force = Record::new(&fresh.coupler_force_n, n_t, n_v - 1, Layout::RowMajor).unwrap();
+        let call = |ws: &mut FeatureWorkspace| {
             let start = std::time::Instant::now();
             std::hint::black_box(
-                wagon_features_in(&mut ws_cold, &fresh.time_s, &pos, &force, fs, &set).unwrap(),
+                wagon_features_in(ws, &fresh.time_s, &pos, &force, fs, &set).unwrap(),
             );
             start.elapsed().as_secs_f64()
-        })
-        .fold(f64::INFINITY, f64::min);
+        };
+        match round % 3 {
+            0 => t_cold = t_cold.min(call(&mut ws_cold)),
+            1 => {
+                call(&mut ws_other);
+                t_record_warm = t_record_warm.min(call(&mut ws_cold));
+            }
+            _ => {
+                call(&mut ws_cold);
+                t_all_warm = t_all_warm.min(call(&mut ws_cold));
+            }
+        }
+    }
     let (t_check, t_check_g) = both(|| check_ltd_record(time, &pos, &force).unwrap());
     let (t_fs, t_fs_g) = both(|| {
         std::hint::black_box(sample_rate_hz(std::hint::black_box(time)).unwrap());
@@ -103,7 +118,8 @@ fn bench(c: &mut Criterion) {
          {:<18} {:>10.1} {:>10.1} {:>6.2}x\n\
          {:<18} {:>10.1} {:>10.1} {:>6.2}x\n\
          kernel + check + sample rate = {:.2} % of the LTD run ({:?}; {:.2} % generic)\n\
-         wagon_features_in right after an LTD run (best of 40): {:.1} us = {:.2} % of the run",
+         wagon_features_in right after an LTD run (best of 40): {:.1} us = {:.2} % of the run; \
+         with the record back in cache {:.1} us, with the record and the workspace {:.1} us",
         t_ltd * 1e3,
         "best of 2000, us",
         format!("{:?}", simd_level()),
@@ -126,6 +142,8 @@ fn bench(c: &mut Criterion) {
         100.0 * (t_feat_g + t_check_g + t_fs_g) / t_ltd,
         us(t_cold),
         100.0 * t_cold / t_ltd,
+        us(t_record_warm),
+        us(t_all_warm),
     );
 
     let mut g = c.benchmark_group("post_paper_19_vehicles");
