@@ -25,6 +25,7 @@
 use thiserror::Error;
 
 mod ard;
+mod erfc;
 mod exp;
 
 pub use ard::{ArdOutput, ArdPrediction, ArdRbfSurrogate, ArdStdBasis, ArdWorkspace};
@@ -748,6 +749,40 @@ mod dispatch {
         block_body::<L>(s, ws, points)
     }
 
+    /// `xs[i] = libm::erfc(xs[i])` ([`crate::erfc`]) with the code of `level`, lowered to the
+    /// highest level the CPU has.
+    #[cfg(target_arch = "x86_64")]
+    #[allow(unsafe_code)]
+    pub(super) fn erfc_in_place(level: u8, xs: &mut [f64]) {
+        // SAFETY: as in `block`
+        unsafe {
+            match level.min(supported()) {
+                AVX512 => erfc_avx512(xs),
+                AVX2 => erfc_avx2(xs),
+                _ => crate::erfc::erfc_body(xs),
+            }
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[allow(unsafe_code)]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn erfc_avx512(xs: &mut [f64]) {
+        crate::erfc::erfc_body(xs)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[allow(unsafe_code)]
+    #[target_feature(enable = "avx2")]
+    unsafe fn erfc_avx2(xs: &mut [f64]) {
+        crate::erfc::erfc_body(xs)
+    }
+
+    #[cfg(not(target_arch = "x86_64"))]
+    pub(super) fn erfc_in_place(_level: u8, xs: &mut [f64]) {
+        crate::erfc::erfc_body(xs)
+    }
+
     #[cfg(not(target_arch = "x86_64"))]
     pub(super) fn block<const L: usize>(
         _level: u8,
@@ -824,6 +859,13 @@ pub fn normal_cdf(z: f64) -> f64 {
 impl Prediction {
     /// Utilisation, exceedance probability and flags against `limits`.
     pub fn verdict(&self, limits: &Limits) -> SurrogateResult<Verdict> {
+        self.verdict_at(dispatch::level(), limits)
+    }
+
+    /// [`Self::verdict`] with the erfc code of instruction-set `level`, so that the tests can
+    /// compare the levels. The exceedance probability is [`normal_cdf`]'s sum, its erfc
+    /// calls all at once ([`erfc`]: libm's bits, vectorised).
+    fn verdict_at(&self, level: u8, limits: &Limits) -> SurrogateResult<Verdict> {
         if limits.limit.len() != self.m {
             return invalid(format!(
                 "{} limits given for {} outputs",
@@ -844,6 +886,18 @@ impl Prediction {
             exceeded: vec![false; nm],
             extrapolated: vec![false; self.n],
         };
+        // the erfc arguments of normal_cdf((mu - lim) / s) and normal_cdf((-lim - mu) / s) of
+        // each entry side by side, (n, m, 2); an entry with a zero std has no erfc: 28, which
+        // erfc takes as its constant 0, instead of a libm call for nothing
+        let mut tails = vec![28.0; 2 * nm];
+        for (at, pair) in tails.as_chunks_mut::<2>().0.iter_mut().enumerate() {
+            let (mu, s, lim) = (self.mean[at], self.std[at], limits.limit[at % self.m]);
+            if s > 0.0 {
+                pair[0] = -((mu - lim) / s) * std::f64::consts::FRAC_1_SQRT_2;
+                pair[1] = -((-lim - mu) / s) * std::f64::consts::FRAC_1_SQRT_2;
+            }
+        }
+        dispatch::erfc_in_place(level, &mut tails);
         for i in 0..self.n {
             for j in 0..self.m {
                 let at = i * self.m + j;
@@ -852,7 +906,8 @@ impl Prediction {
                 v.utilisation[at] = u;
                 v.exceeded[at] = u > 1.0;
                 v.p_exceed[at] = if s > 0.0 {
-                    (normal_cdf((mu - lim) / s) + normal_cdf((-lim - mu) / s)).clamp(0.0, 1.0)
+                    // normal_cdf's 0.5 erfc, of both tails
+                    (0.5 * tails[2 * at] + 0.5 * tails[2 * at + 1]).clamp(0.0, 1.0)
                 } else if mu.abs() > lim {
                     1.0
                 } else {

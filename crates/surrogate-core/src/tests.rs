@@ -364,3 +364,57 @@ fn the_simd_switch_reads_as_ltd_cores() {
         assert!(simd_disabled(Some(OsStr::new(on))), "{on}");
     }
 }
+
+#[test]
+fn the_verdict_is_the_scalar_normal_tail_bit_for_bit_on_every_level() {
+    // the exceedance probability, per entry Phi((mu - lim) / s) + Phi((-lim - mu) / s) with
+    // libm's erfc, next to the verdict's vectorised erfc on each instruction-set level: means
+    // from far inside the limit to far beyond it (every erfc range, both signs), zero stds,
+    // and 37 outputs so that the erfc blocks' remainder is taken too
+    let mut rng = Lcg(11);
+    let (n, m) = (23, 37);
+    let lim: Vec<f64> = (0..m).map(|j| 0.5 + 0.1 * j as f64).collect();
+    let mut mean = Vec::new();
+    let mut std = Vec::new();
+    for _ in 0..n {
+        for &l in &lim {
+            mean.push(l * (4.0 * rng.next() - 2.0));
+            let s = l * 10f64.powf(-3.0 * rng.next());
+            std.push(if rng.next() < 0.05 { 0.0 } else { s });
+        }
+    }
+    let p = Prediction {
+        n,
+        m,
+        d_raw: 1,
+        mean,
+        std,
+        outside: vec![false; n],
+        distance: vec![0.0; n],
+    };
+    let limits = Limits {
+        limit: lim.clone(),
+        distance_threshold: 1.0,
+    };
+    let want: Vec<u64> = (0..n * m)
+        .map(|at| {
+            let (mu, s, l) = (p.mean[at], p.std[at], lim[at % m]);
+            let v = if s > 0.0 {
+                (normal_cdf((mu - l) / s) + normal_cdf((-l - mu) / s)).clamp(0.0, 1.0)
+            } else if mu.abs() > l {
+                1.0
+            } else {
+                0.0
+            };
+            v.to_bits()
+        })
+        .collect();
+    let mut tails_hit = 0;
+    for level in [dispatch::GENERIC, dispatch::AVX2, dispatch::AVX512] {
+        let v = p.verdict_at(level, &limits).unwrap();
+        let got: Vec<u64> = v.p_exceed.iter().map(|x| x.to_bits()).collect();
+        assert_eq!(got, want, "level {level}");
+        tails_hit = v.p_exceed.iter().filter(|&&x| x > 0.0 && x < 1e-10).count();
+    }
+    assert!(tails_hit > 100, "{tails_hit} far-tail entries");
+}
