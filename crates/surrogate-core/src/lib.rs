@@ -886,18 +886,38 @@ impl Prediction {
             exceeded: vec![false; nm],
             extrapolated: vec![false; self.n],
         };
-        // the erfc arguments of normal_cdf((mu - lim) / s) and normal_cdf((-lim - mu) / s) of
-        // each entry side by side, (n, m, 2); an entry with a zero std has no erfc: 28, which
-        // erfc takes as its constant 0, instead of a libm call for nothing
-        let mut tails = vec![28.0; 2 * nm];
-        for (at, pair) in tails.as_chunks_mut::<2>().0.iter_mut().enumerate() {
-            let (mu, s, lim) = (self.mean[at], self.std[at], limits.limit[at % self.m]);
-            if s > 0.0 {
-                pair[0] = -((mu - lim) / s) * std::f64::consts::FRAC_1_SQRT_2;
-                pair[1] = -((-lim - mu) / s) * std::f64::consts::FRAC_1_SQRT_2;
+        // the erfc arguments of normal_cdf((mu - lim) / s) of every entry, then those of
+        // normal_cdf((-lim - mu) / s), (2, n, m); row by row with the limits alongside (no
+        // index arithmetic per entry: the loops vectorise, divisions included). An entry with
+        // a zero std has no erfc: 28, which erfc takes as its constant 0, instead of a libm
+        // call for nothing
+        let mut tails = vec![0.0; 2 * nm];
+        let (upper, lower) = tails.split_at_mut(nm);
+        let rows = self
+            .mean
+            .chunks_exact(self.m)
+            .zip(self.std.chunks_exact(self.m));
+        for (((mean, std), up), low) in rows
+            .zip(upper.chunks_exact_mut(self.m))
+            .zip(lower.chunks_exact_mut(self.m))
+        {
+            for j in 0..self.m {
+                let (mu, s, lim) = (mean[j], std[j], limits.limit[j]);
+                let positive = s > 0.0;
+                up[j] = if positive {
+                    -((mu - lim) / s) * std::f64::consts::FRAC_1_SQRT_2
+                } else {
+                    28.0
+                };
+                low[j] = if positive {
+                    -((-lim - mu) / s) * std::f64::consts::FRAC_1_SQRT_2
+                } else {
+                    28.0
+                };
             }
         }
         dispatch::erfc_in_place(level, &mut tails);
+        let (upper, lower) = tails.split_at(nm);
         for i in 0..self.n {
             for j in 0..self.m {
                 let at = i * self.m + j;
@@ -907,7 +927,7 @@ impl Prediction {
                 v.exceeded[at] = u > 1.0;
                 v.p_exceed[at] = if s > 0.0 {
                     // normal_cdf's 0.5 erfc, of both tails
-                    (0.5 * tails[2 * at] + 0.5 * tails[2 * at + 1]).clamp(0.0, 1.0)
+                    (0.5 * upper[at] + 0.5 * lower[at]).clamp(0.0, 1.0)
                 } else if mu.abs() > lim {
                     1.0
                 } else {
