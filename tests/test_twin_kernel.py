@@ -185,3 +185,92 @@ def test_last_timings_split_the_native_call(run, tmp_path_factory):
     assert t["features_s"] > 0.0 and t["predict_s"] > 0.0
     assert t["features_s"] + t["predict_s"] <= t["total_s"]
     assert t["features_s"] + t["predict_s"] + t["limits_s"] == pytest.approx(t["total_s"])
+
+
+@pytest.mark.parametrize("method", ["lssvm", "svr"])
+def test_the_kernels_own_assessment_is_the_one_of_its_arrays(run, method, tmp_path_factory):
+    """TwinKernel.assess_into makes the Assessment itself: the same object as the one built
+    in Python from TwinKernel.assess's arrays, field for field and bit for bit, frozen, its
+    fields in their order."""
+    ltd, feats = run
+    twin = _fit(method, "paper", feats, tmp_path_factory)
+    assert twin._plans
+    made = twin.assess(ltd, TRACK)
+    twin._plans = False  # the tuple call and the dataclass built in Python
+    try:
+        built = twin.assess(ltd, TRACK)
+    finally:
+        twin._plans = True
+    assert type(made) is type(built)
+    names = [f.name for f in dataclasses.fields(made)]
+    assert list(vars(made)) == names
+    for name in names:
+        a, b = getattr(made, name), getattr(built, name)
+        if isinstance(a, np.ndarray):
+            assert (
+                a.dtype == b.dtype and a.shape == b.shape and a.flags.writeable == b.flags.writeable
+            ), name
+            np.testing.assert_array_equal(a, b, err_msg=name)
+            assert np.array_equal(a.view(np.uint8), b.view(np.uint8)), name  # the same bits
+        else:
+            assert a == b, name
+    assert made.vehicles is built.vehicles  # the shared read-only wagon numbers
+    assert made.limits is built.limits  # the kept limits
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        made.std_kind = "x"  # type: ignore[misc]
+    pd.testing.assert_frame_equal(made.table(), built.table())
+
+
+def test_the_plan_is_kept_for_the_same_track_and_train_only(run, tmp_path_factory):
+    ltd, feats = run
+    twin = _fit("lssvm", "paper", feats, tmp_path_factory)
+    twin.assess(ltd, TRACK)
+    plan = twin._plan_of[4]
+    twin.assess(ltd, TRACK)
+    assert twin._plan_of[4] is plan  # the next run of the same train on the same line
+    forced = twin.assess(ltd, TRACK, axle_load_n=150e3)
+    assert twin._plan_of[4] is not plan and twin._plan_of[2] == 150e3
+    radius = float(feats[0, 0])
+    want = [railtwin.en14363.limits(150e3, radius_m=radius)[c].value for c in twin.output_names]
+    np.testing.assert_allclose(forced.limits, want, rtol=1e-12)
+    # another line: its own window, curve and limits (a sharper curve)
+    sharp = railtwin.Track.single_curve(400.0, 0.10, 0.001, 200.0, 0.005)
+    other = railtwin.ltd.simulate(railtwin.Consist.paper_default(), sharp, 20.0)
+    got = twin.assess(other, sharp)
+    assert twin._plan_of[0] is sharp
+    np.testing.assert_array_equal(got.features, feature_matrix(other, sharp))
+    assert got.features[0, 0] == 400.0
+    # a consist that is not a frozen Consist may change its masses: its plan is not kept
+    twin._plan_of = None
+    odd = dataclasses.replace(ltd, consist=type("Masses", (), {"masses": ltd.consist.masses})())
+    np.testing.assert_array_equal(twin.assess(odd, TRACK).limits, twin.assess(ltd, TRACK).limits)
+    assert twin._plan_of[1] is ltd.consist
+
+
+def test_a_plan_must_fit_the_assessment_and_the_run(run, tmp_path_factory):
+    from railtwin._core import AssessPlan
+    from railtwin.twin import Assessment
+
+    ltd, feats = run
+    twin = _fit("lssvm", "paper", feats, tmp_path_factory)
+    twin.assess(ltd, TRACK)
+    plan = twin._plan_of[4]
+    geom = twin._geometry(TRACK)
+    args = {
+        "window": geom.window,
+        "curve": geom.curve,
+        "curve_row": geom.curve_row,
+        "limits": twin.assess(ltd, TRACK).limits,
+        "distance_threshold": 1.0,
+        "assessment": Assessment,
+    }
+    with pytest.raises(InvalidInputError, match="the plan's fields lack"):
+        AssessPlan(**args, fields={"vehicles": np.arange(1, 19)})
+    fields = dict.fromkeys(f.name for f in dataclasses.fields(Assessment))
+    fields["vehicles"] = np.arange(1, 5)  # a plan for 4 wagons, a run of 18
+    short = AssessPlan(**args, fields=fields)
+    with pytest.raises(InvalidInputError, match="4 wagons, the run has 18"):
+        twin._kernel.assess_into(short, ltd.time, ltd.position, ltd.coupler_force, False)
+    assert twin._kernel.assess_into(
+        plan, ltd.time, ltd.position, ltd.coupler_force
+    ).features.shape == (18, 9)

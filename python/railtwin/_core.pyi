@@ -18,6 +18,7 @@ __all__ = [
     "GRAVITY_MPS2",
     "LTD_INTEGRATORS",
     "ArdTwinKernel",
+    "AssessPlan",
     "Consist",
     "ContactModel",
     "LtdRun",
@@ -470,6 +471,33 @@ class TwinKernel:
         sample_rate_hz: float | None = None,
         check: bool = True,
     ) -> tuple[Any, ...]: ...
+    # assess with the plan's track and train arguments, returning plan's class (the twin's
+    # Assessment) with the plan's fields, assess's arrays in their places
+    def assess_into(
+        self,
+        plan: AssessPlan,
+        time: npt.NDArray[np.float64],
+        position: npt.NDArray[np.float64],
+        coupler_force: npt.NDArray[np.float64],
+        check: bool = True,
+    ) -> Any: ...
+
+# What TwinKernel.assess_into takes for a track and a train: assess's window, curve, curve
+# row, limits and distance threshold; the class to make (assessment) and all its fields in order (the 9 of
+# assess's arrays with placeholders, "vehicles" of the plan's wagons).
+@final
+class AssessPlan:
+    def __new__(
+        cls,
+        *,
+        window: tuple[float, float],
+        curve: tuple[float, float],
+        curve_row: tuple[float, ...],
+        limits: npt.NDArray[np.float64],
+        distance_threshold: float,
+        assessment: type,
+        fields: dict[str, Any],
+    ) -> AssessPlan: ...
 
 # ---------------------------------------------------------------- twin_ard (twin_ard.rs)
 #

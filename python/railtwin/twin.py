@@ -18,7 +18,7 @@ std s is taken as normal, so P(|y| > limit) = Phi((mu - limit) / s) + Phi((-limi
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from functools import cached_property
 from pathlib import Path
 from typing import Any
@@ -217,7 +217,11 @@ class DigitalTwin:
         self._axle_of: tuple[Any, float] | None = None
         # the wagon numbers 1..n of an assessment, read-only and shared, per n
         self._vehicles: dict[int, np.ndarray] = {}
+        # the last (track, consist, axle_load_n, wagons, TwinKernel plan): see _plan
+        self._plan_of: tuple[Any, Any, float | None, int, Any] | None = None
         self._kernel = _native_kernel(surrogate, self.spec) if self._identity_order else None
+        # whether the kernel makes the Assessment itself (TwinKernel.assess_into)
+        self._plans = hasattr(self._kernel, "assess_into")
 
     @property
     def engine(self) -> str:
@@ -384,16 +388,8 @@ class DigitalTwin:
         far: np.ndarray,
     ) -> Assessment:
         """The :class:`Assessment` of both engines' arrays."""
-        n = len(x)
-        vehicles = self._vehicles.get(n)
-        if vehicles is None:
-            vehicles = np.arange(1, n + 1)
-            vehicles.flags.writeable = False  # shared by every assessment of n wagons
-            if len(self._vehicles) > 64:  # (a bounded cache, like the limits')
-                self._vehicles.clear()
-            self._vehicles[n] = vehicles
         return Assessment(
-            vehicles=vehicles,
+            vehicles=self._vehicles_of(len(x)),
             input_names=self.input_names,
             output_names=self.output_names,
             features=x,
@@ -428,6 +424,17 @@ class DigitalTwin:
         self._geometry_of = (track, geom)
         return geom
 
+    def _vehicles_of(self, n: int) -> np.ndarray:
+        """The wagon numbers 1..n, read-only and shared by every assessment of n wagons."""
+        vehicles = self._vehicles.get(n)
+        if vehicles is None:
+            vehicles = np.arange(1, n + 1)
+            vehicles.flags.writeable = False
+            if len(self._vehicles) > 64:  # (a bounded cache, like the limits')
+                self._vehicles.clear()
+            self._vehicles[n] = vehicles
+        return vehicles
+
     def _assess_native(
         self, kernel: Any, ltd_result: Any, track: Any, axle_load_n: float | None
     ) -> Assessment:
@@ -436,11 +443,12 @@ class DigitalTwin:
         low-rank std bound is too loose to :meth:`_exact_std`).
 
         Right after an LTD run every cache is cold, and each Python or numpy call here costs
-        tens of microseconds (about 1 % of the run for a handful): so the LTD's own verified
-        arrays go to the kernel as they are, the axle load, limits, geometry and wagon numbers
-        are kept from the last run, and the kernel returns the assessment's arrays ready."""
+        microseconds (about 1 % of the run for a handful): so the LTD's own verified arrays go
+        to the kernel as they are, the axle load, limits, geometry and wagon numbers are kept
+        from the last run, and the kernel returns the assessment's arrays ready; the
+        TwinKernel the :class:`Assessment` itself, from the run's :meth:`_plan` (the tuple's
+        unpacking and the dataclass's construction alone cost some 30 us)."""
         t0 = time.perf_counter()
-        geom = self._geometry(track)
         verified = record_verified(ltd_result)
         if verified:  # the LTD's read-only float64 arrays, of the right shapes by construction
             time_s = ltd_result.time
@@ -450,6 +458,39 @@ class DigitalTwin:
             time_s, position, force = _ltd_arrays(ltd_result)
         if getattr(ltd_result, "stop_reason", None) == "stalled":
             _check_not_stalled(ltd_result, position, time_s, self.spec.window(track))
+        if self._plans:
+            plan = self._plan(ltd_result, track, axle_load_n, position)
+            out = kernel.assess_into(plan, time_s, position, force, not verified)
+        else:
+            out = self._assess_arrays(
+                kernel, ltd_result, track, axle_load_n, verified, time_s, position, force
+            )
+        total = time.perf_counter() - t0
+        # the two compiled parts as the kernel timed them; "limits_s" is the rest (the Python
+        # around the call, the arrays handed over, any exact std)
+        features_s, predict_s = kernel.last_timings
+        self.last_timings = {
+            "features_s": features_s,
+            "predict_s": predict_s,
+            "limits_s": max(total - features_s - predict_s, 0.0),
+            "total_s": total,
+        }
+        return out
+
+    def _assess_arrays(
+        self,
+        kernel: Any,
+        ltd_result: Any,
+        track: Any,
+        axle_load_n: float | None,
+        verified: bool,
+        time_s: np.ndarray,
+        position: np.ndarray,
+        force: np.ndarray,
+    ) -> Assessment:
+        """The compiled call that returns the assessment's arrays (the ArdTwinKernel's
+        ``assess``), and the :class:`Assessment` of them."""
+        geom = self._geometry(track)
         lim = self._limits(self._axle_load(ltd_result, axle_load_n), geom.curve_row[0])
         x, pred, std, util, p_exc, exceeded, in_range, dist, far, *exact = kernel.assess(
             time_s,
@@ -464,18 +505,53 @@ class DigitalTwin:
         )
         if exact and exact[0] is not None:  # the ARD kernel's rare loose std bounds
             self._exact_std(x, pred, std, p_exc, lim, exact[0])
-        out = self._assessment(x, pred, std, lim, util, p_exc, exceeded, in_range, dist, far)
-        total = time.perf_counter() - t0
-        # the two compiled parts as the kernel timed them; "limits_s" is the rest (the Python
-        # around the call, the arrays handed over, any exact std)
-        features_s, predict_s = kernel.last_timings
-        self.last_timings = {
-            "features_s": features_s,
-            "predict_s": predict_s,
-            "limits_s": max(total - features_s - predict_s, 0.0),
-            "total_s": total,
-        }
-        return out
+        return self._assessment(x, pred, std, lim, util, p_exc, exceeded, in_range, dist, far)
+
+    def _plan(
+        self, ltd_result: Any, track: Any, axle_load_n: float | None, position: np.ndarray
+    ) -> Any:
+        """The :class:`railtwin._core.AssessPlan` of a run for ``TwinKernel.assess_into``: what
+        the track (window, curve, curve row) and the train (the axle load, so the limits; the
+        wagon numbers) fix, and the :class:`Assessment`'s other fields. Kept for the last
+        track, train and wagon count when they cannot change under it: the track is
+        immutable, the axle load a frozen :class:`~railtwin.Consist`'s or the one given (as
+        :meth:`_axle_load` keeps it)."""
+        consist = getattr(ltd_result, "consist", None)
+        wagons = position.shape[1] - 1
+        kept = self._plan_of
+        if (
+            kept is not None
+            and kept[0] is track
+            and kept[1] is consist
+            and kept[2] == axle_load_n
+            and kept[3] == wagons
+        ):
+            return kept[4]
+        from railtwin._core import AssessPlan
+
+        geom = self._geometry(track)
+        lim = self._limits(self._axle_load(ltd_result, axle_load_n), geom.curve_row[0])
+        fields: dict[str, Any] = dict.fromkeys(_ASSESSMENT_FIELDS)  # (in their order)
+        fields.update(
+            vehicles=self._vehicles_of(wagons),
+            input_names=self.input_names,
+            output_names=self.output_names,
+            limits=lim,
+            std_kind=self.std_kind,
+            feature_spec=self.spec,
+        )
+        plan = AssessPlan(
+            window=geom.window,
+            curve=geom.curve,
+            curve_row=geom.curve_row,
+            limits=lim,
+            distance_threshold=self.distance_factor * self._spacing,
+            assessment=Assessment,
+            fields=fields,
+        )
+        if axle_load_n is not None or isinstance(consist, Consist):
+            self._plan_of = (track, consist, axle_load_n, wagons, plan)
+        return plan
 
     def _exact_std(
         self,
@@ -518,6 +594,10 @@ class DigitalTwin:
         if isinstance(consist, Consist):  # frozen (anything else may change: not kept)
             self._axle_of = (consist, load)
         return load
+
+
+#: The fields of an :class:`Assessment`, in their order.
+_ASSESSMENT_FIELDS = tuple(f.name for f in fields(Assessment))
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,8 @@
 //! Python face of `surrogate_core`: `TwinKernel`, a fitted LS-SVM / SVR surrogate handed over
 //! once, then evaluated in one call per LTD run (`assess`: the feature kernel of `post.rs`, the
 //! prediction, the range and distance flags, the EN 14363 utilisation and exceedance
-//! probability), or on given inputs (`predict`).
+//! probability), or on given inputs (`predict`); `assess_into` makes the twin's `Assessment`
+//! itself from an `AssessPlan` (what a track and a train fix).
 
 use std::cell::RefCell;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -9,9 +10,10 @@ use std::time::{Duration, Instant};
 
 use ltd_core::post::FeatureSettings;
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{IntoPyArray, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::intern;
 use pyo3::prelude::*;
-use pyo3::types::PyTuple;
+use pyo3::types::{PyDict, PyTuple, PyType};
 use surrogate_core::{
     IsoOutput, IsoRbfSurrogate, Limits, Prediction, Scaling, SurrogateError, Transform, Workspace,
 };
@@ -272,6 +274,47 @@ impl PyTwinKernel {
         })
     }
 
+    /// `assess` with the arguments that a track and a train fix taken from `plan`, returning
+    /// the `railtwin.twin.Assessment` itself: the object of the plan's class with the plan's
+    /// fields, the 9 arrays of `assess` in their places. Why: right after an LTD run each
+    /// Python statement around the call costs microseconds (its code and objects are out of
+    /// the caches), some 45 us for the argument look-ups, the tuple's unpacking and the
+    /// dataclass's construction; here they are a few C calls.
+    #[pyo3(signature = (plan, time, position, coupler_force, check=true))]
+    fn assess_into<'py>(
+        &self,
+        py: Python<'py>,
+        plan: &Bound<'py, PyAssessPlan>,
+        time: PyReadonlyArray1<'py, f64>,
+        position: PyReadonlyArray2<'py, f64>,
+        coupler_force: PyReadonlyArray2<'py, f64>,
+        check: bool,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        guard(|| {
+            let plan = plan.get();
+            // read per call, as `assess` reads its argument: the array is the Assessment's
+            // `limits`, which its caller may change
+            let limits: PyReadonlyArray1<'py, f64> = plan.limits.bind(py).readonly();
+            let call = AssessCall {
+                processing: &self.processing,
+                timings: &self.timings,
+                n_inputs: self.model.n_inputs(),
+                time: &time,
+                position: &position,
+                coupler_force: &coupler_force,
+                window: plan.window,
+                curve: plan.curve,
+                curve_row: plan.curve_row,
+                limits: &limits,
+                distance_threshold: plan.distance_threshold,
+                sample_rate_hz: None,
+                check,
+            };
+            let (items, _) = call.arrays(py, |features| Ok((self.run(py, features)?, None)))?;
+            plan.assessment(py, items)
+        })
+    }
+
     /// (features, prediction and verdict) wall time of the last `assess`, s (NaN before one).
     #[getter]
     fn last_timings(&self) -> (f64, f64) {
@@ -317,6 +360,18 @@ impl<'py> AssessCall<'_, 'py> {
         py: Python<'py>,
         predict: impl FnOnce(&[f64]) -> PyResult<(Prediction, Option<Bound<'py, PyAny>>)>,
     ) -> PyResult<Bound<'py, PyTuple>> {
+        let (items, extra) = self.arrays(py, predict)?;
+        let mut items = Vec::from(items);
+        items.extend(extra);
+        PyTuple::new(py, items)
+    }
+
+    /// [`Self::run`]'s 9 arrays in the tuple's order, and the extra object.
+    pub(crate) fn arrays(
+        &self,
+        py: Python<'py>,
+        predict: impl FnOnce(&[f64]) -> PyResult<(Prediction, Option<Bound<'py, PyAny>>)>,
+    ) -> PyResult<(AssessArrays<'py>, Option<Bound<'py, PyAny>>)> {
         if self.n_inputs != 9 {
             return Err(invalid_input(format!(
                 "the twin's features are 9 inputs, the model takes {}",
@@ -346,7 +401,7 @@ impl<'py> AssessCall<'_, 'py> {
         let v = p.verdict(&lim).map_err(surrogate_error)?;
         self.timings.record(featured - start, featured.elapsed());
         let m = p.m;
-        let mut items = vec![
+        let items = [
             array2(py, features, n, 9)?.into_any(),
             array2(py, p.mean, n, m)?.into_any(),
             array2(py, p.std, n, m)?.into_any(),
@@ -357,8 +412,105 @@ impl<'py> AssessCall<'_, 'py> {
             p.distance.into_pyarray(py).into_any(),
             v.extrapolated.into_pyarray(py).into_any(),
         ];
-        items.extend(extra);
-        PyTuple::new(py, items)
+        Ok((items, extra))
+    }
+}
+
+/// `TwinKernel.assess`'s 9 arrays (features, mean, std, utilisation, p_exceed, exceeded,
+/// in_range, distance, extrapolated).
+pub(crate) type AssessArrays<'py> = [Bound<'py, PyAny>; 9];
+
+/// The fields of `railtwin.twin.Assessment` that `TwinKernel.assess` returns, in its tuple's
+/// order.
+const ASSESS_FIELDS: [&str; 9] = [
+    "features",
+    "prediction",
+    "std",
+    "utilisation",
+    "p_exceed",
+    "exceeded",
+    "in_range",
+    "training_distance",
+    "extrapolated",
+];
+
+/// What `TwinKernel.assess_into` takes from the twin for a track and a train: `assess`'s
+/// window, curve, curve row, limits (m,) and distance threshold, and the assessment to make:
+/// its class `assessment` (a frozen dataclass) and `fields`, a dict of all its fields in their
+/// order (the 9 of `assess`'s arrays with any placeholder, `vehicles` of the plan's wagons).
+/// Immutable.
+#[pyclass(name = "AssessPlan", module = "railtwin._core", frozen)]
+pub struct PyAssessPlan {
+    window: (f64, f64),
+    curve: (f64, f64),
+    curve_row: [f64; 4],
+    limits: Py<numpy::PyArray1<f64>>,
+    distance_threshold: f64,
+    cls: Py<PyType>,
+    fields: Py<PyDict>,
+    /// Rows of the `vehicles` field: the wagons the plan is for.
+    wagons: usize,
+}
+
+#[pymethods]
+impl PyAssessPlan {
+    #[new]
+    #[pyo3(signature = (*, window, curve, curve_row, limits, distance_threshold, assessment,
+        fields))]
+    fn new(
+        window: (f64, f64),
+        curve: (f64, f64),
+        curve_row: [f64; 4],
+        limits: Bound<'_, numpy::PyArray1<f64>>,
+        distance_threshold: f64,
+        assessment: Bound<'_, PyType>,
+        fields: Bound<'_, PyDict>,
+    ) -> PyResult<Self> {
+        for name in ASSESS_FIELDS.iter().chain(&["vehicles"]) {
+            if !fields.contains(name)? {
+                return Err(invalid_input(format!("the plan's fields lack {name:?}")));
+            }
+        }
+        let wagons = fields.as_any().get_item("vehicles")?.len()?;
+        Ok(Self {
+            window,
+            curve,
+            curve_row,
+            limits: limits.unbind(),
+            distance_threshold,
+            cls: assessment.unbind(),
+            fields: fields.unbind(),
+            wagons,
+        })
+    }
+}
+
+impl PyAssessPlan {
+    /// The plan's assessment with `items` (`assess`'s arrays): a new object of its class
+    /// (`cls.__new__(cls)`: a frozen dataclass is set up through its instance dict, as
+    /// `dataclasses` itself does) whose dict is the plan's fields, the items in their places.
+    fn assessment<'py>(
+        &self,
+        py: Python<'py>,
+        items: AssessArrays<'py>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let wagons = items[0].len()?;
+        if wagons != self.wagons {
+            return Err(invalid_input(format!(
+                "the plan is for {} wagons, the run has {wagons}",
+                self.wagons
+            )));
+        }
+        let cls = self.cls.bind(py);
+        let obj = cls.call_method1(intern!(py, "__new__"), (cls,))?;
+        let dict = obj
+            .getattr(intern!(py, "__dict__"))?
+            .cast_into::<PyDict>()?;
+        dict.update(self.fields.bind(py).as_mapping())?;
+        for (name, item) in ASSESS_FIELDS.iter().zip(items) {
+            dict.set_item(name, item)?;
+        }
+        Ok(obj)
     }
 }
 
@@ -469,5 +621,6 @@ impl PyTwinKernel {
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyTwinKernel>()?;
+    m.add_class::<PyAssessPlan>()?;
     Ok(())
 }
