@@ -25,6 +25,7 @@
 use thiserror::Error;
 
 mod ard;
+mod erfc;
 mod exp;
 
 pub use ard::{ArdOutput, ArdPrediction, ArdRbfSurrogate, ArdStdBasis, ArdWorkspace};
@@ -748,6 +749,40 @@ mod dispatch {
         block_body::<L>(s, ws, points)
     }
 
+    /// `xs[i] = libm::erfc(xs[i])` ([`crate::erfc`]) with the code of `level`, lowered to the
+    /// highest level the CPU has.
+    #[cfg(target_arch = "x86_64")]
+    #[allow(unsafe_code)]
+    pub(super) fn erfc_in_place(level: u8, xs: &mut [f64]) {
+        // SAFETY: as in `block`
+        unsafe {
+            match level.min(supported()) {
+                AVX512 => erfc_avx512(xs),
+                AVX2 => erfc_avx2(xs),
+                _ => crate::erfc::erfc_body(xs),
+            }
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[allow(unsafe_code)]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn erfc_avx512(xs: &mut [f64]) {
+        crate::erfc::erfc_body(xs)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[allow(unsafe_code)]
+    #[target_feature(enable = "avx2")]
+    unsafe fn erfc_avx2(xs: &mut [f64]) {
+        crate::erfc::erfc_body(xs)
+    }
+
+    #[cfg(not(target_arch = "x86_64"))]
+    pub(super) fn erfc_in_place(_level: u8, xs: &mut [f64]) {
+        crate::erfc::erfc_body(xs)
+    }
+
     #[cfg(not(target_arch = "x86_64"))]
     pub(super) fn block<const L: usize>(
         _level: u8,
@@ -824,6 +859,13 @@ pub fn normal_cdf(z: f64) -> f64 {
 impl Prediction {
     /// Utilisation, exceedance probability and flags against `limits`.
     pub fn verdict(&self, limits: &Limits) -> SurrogateResult<Verdict> {
+        self.verdict_at(dispatch::level(), limits)
+    }
+
+    /// [`Self::verdict`] with the erfc code of instruction-set `level`, so that the tests can
+    /// compare the levels. The exceedance probability is [`normal_cdf`]'s sum, its erfc
+    /// calls all at once ([`erfc`]: libm's bits, vectorised).
+    fn verdict_at(&self, level: u8, limits: &Limits) -> SurrogateResult<Verdict> {
         if limits.limit.len() != self.m {
             return invalid(format!(
                 "{} limits given for {} outputs",
@@ -844,6 +886,38 @@ impl Prediction {
             exceeded: vec![false; nm],
             extrapolated: vec![false; self.n],
         };
+        // the erfc arguments of normal_cdf((mu - lim) / s) of every entry, then those of
+        // normal_cdf((-lim - mu) / s), (2, n, m); row by row with the limits alongside (no
+        // index arithmetic per entry: the loops vectorise, divisions included). An entry with
+        // a zero std has no erfc: 28, which erfc takes as its constant 0, instead of a libm
+        // call for nothing
+        let mut tails = vec![0.0; 2 * nm];
+        let (upper, lower) = tails.split_at_mut(nm);
+        let rows = self
+            .mean
+            .chunks_exact(self.m)
+            .zip(self.std.chunks_exact(self.m));
+        for (((mean, std), up), low) in rows
+            .zip(upper.chunks_exact_mut(self.m))
+            .zip(lower.chunks_exact_mut(self.m))
+        {
+            for j in 0..self.m {
+                let (mu, s, lim) = (mean[j], std[j], limits.limit[j]);
+                let positive = s > 0.0;
+                up[j] = if positive {
+                    -((mu - lim) / s) * std::f64::consts::FRAC_1_SQRT_2
+                } else {
+                    28.0
+                };
+                low[j] = if positive {
+                    -((-lim - mu) / s) * std::f64::consts::FRAC_1_SQRT_2
+                } else {
+                    28.0
+                };
+            }
+        }
+        dispatch::erfc_in_place(level, &mut tails);
+        let (upper, lower) = tails.split_at(nm);
         for i in 0..self.n {
             for j in 0..self.m {
                 let at = i * self.m + j;
@@ -852,7 +926,8 @@ impl Prediction {
                 v.utilisation[at] = u;
                 v.exceeded[at] = u > 1.0;
                 v.p_exceed[at] = if s > 0.0 {
-                    (normal_cdf((mu - lim) / s) + normal_cdf((-lim - mu) / s)).clamp(0.0, 1.0)
+                    // normal_cdf's 0.5 erfc, of both tails
+                    (0.5 * upper[at] + 0.5 * lower[at]).clamp(0.0, 1.0)
                 } else if mu.abs() > lim {
                     1.0
                 } else {
