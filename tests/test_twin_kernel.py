@@ -216,6 +216,8 @@ def test_the_kernels_own_assessment_is_the_one_of_its_arrays(run, method, tmp_pa
             assert a == b, name
     assert made.vehicles is built.vehicles  # the shared read-only wagon numbers
     assert made.limits is built.limits  # the kept limits
+    with pytest.raises(ValueError, match="read-only"):
+        made.limits[0] = 0.0  # shared by the next assessments: nobody may change them
     with pytest.raises(dataclasses.FrozenInstanceError):
         made.std_kind = "x"  # type: ignore[misc]
     pd.testing.assert_frame_equal(made.table(), built.table())

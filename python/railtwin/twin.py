@@ -311,6 +311,7 @@ class DigitalTwin:
 
             limits = en14363.limits(axle_load_n, radius_m=radius_m)
             lim = np.array([limits[c].value for c in self.output_names], dtype=float)
+            lim.flags.writeable = False  # shared by every assessment of this train and curve
             if len(self._limits_cache) > 64:
                 self._limits_cache.clear()
             self._limits_cache[key] = lim

@@ -292,8 +292,8 @@ impl PyTwinKernel {
     ) -> PyResult<Bound<'py, PyAny>> {
         guard(|| {
             let plan = plan.get();
-            // read per call, as `assess` reads its argument: the array is the Assessment's
-            // `limits`, which its caller may change
+            // read per call, as `assess` reads its argument (the twin's kept limits, which
+            // every Assessment of the plan shares, read-only)
             let limits: PyReadonlyArray1<'py, f64> = plan.limits.bind(py).readonly();
             let call = AssessCall {
                 processing: &self.processing,
