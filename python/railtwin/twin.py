@@ -390,22 +390,29 @@ class DigitalTwin:
     ) -> Assessment:
         """The :class:`Assessment` of both engines' arrays."""
         return Assessment(
-            vehicles=self._vehicles_of(len(x)),
-            input_names=self.input_names,
-            output_names=self.output_names,
+            **self._fixed_fields(len(x), lim),
             features=x,
             prediction=pred,
             std=std,
-            limits=lim,
             utilisation=util,
             p_exceed=p_exceed,
             exceeded=exceeded,
             in_range=in_range,
             training_distance=dist,
             extrapolated=far,
-            std_kind=self.std_kind,
-            feature_spec=self.spec,
         )
+
+    def _fixed_fields(self, wagons: int, lim: np.ndarray) -> dict[str, Any]:
+        """The :class:`Assessment` fields that the twin, the train and the curve fix (not the
+        run): the wagon numbers, the names, the limits, the std kind and the feature spec."""
+        return {
+            "vehicles": self._vehicles_of(wagons),
+            "input_names": self.input_names,
+            "output_names": self.output_names,
+            "limits": lim,
+            "std_kind": self.std_kind,
+            "feature_spec": self.spec,
+        }
 
     def _geometry(self, track: Any) -> _Geometry:
         """The window and curve of ``track`` (kept for the last track: a twin follows the
@@ -533,14 +540,7 @@ class DigitalTwin:
         geom = self._geometry(track)
         lim = self._limits(self._axle_load(ltd_result, axle_load_n), geom.curve_row[0])
         fields: dict[str, Any] = dict.fromkeys(_ASSESSMENT_FIELDS)  # (in their order)
-        fields.update(
-            vehicles=self._vehicles_of(wagons),
-            input_names=self.input_names,
-            output_names=self.output_names,
-            limits=lim,
-            std_kind=self.std_kind,
-            feature_spec=self.spec,
-        )
+        fields.update(self._fixed_fields(wagons, lim))
         plan = AssessPlan(
             window=geom.window,
             curve=geom.curve,
