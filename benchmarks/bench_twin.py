@@ -5,10 +5,12 @@ For the paper's train (19 vehicles, the paper's layout R = 600 m, E = 0.10 m, 5 
 20 m/s) and each model folder given, the runs alternate: one LTD run (``railtwin.ltd.simulate``,
 the whole Python call), then ``DigitalTwin.assess`` on it (features by the compiled kernel,
 prediction with std, flags, limits, exceedance probabilities: the arrays a caller gets), then
-``Assessment.table()`` (the pandas table, built only on request); then another LTD run and the
-features alone. Prints the best times and the add-on as a share of the LTD run, with its parts.
+``assess`` once more on the same run (everything it touches now in cache: the bound that no
+arrangement of memory can beat), then ``Assessment.table()`` (the pandas table, built only on
+request); then another LTD run and the features alone. Prints the best times and the add-on as
+a share of the LTD run, with its parts.
 
-    python benchmarks/bench_twin.py --models /tmp/rnew/models/lssvm /tmp/rnew/models/gp+physics
+    python benchmarks/bench_twin.py --models DIR/models/lssvm DIR/models/gp+physics
 """
 
 from __future__ import annotations
@@ -37,7 +39,8 @@ def main() -> None:
 
     print(
         f"{'model':>18} {'engine':>7} {'LTD ms':>8} {'assess ms':>10} {'assess/LTD':>11} "
-        f"{'features':>9} {'rest':>7} {'table() ms':>11} {'in the call: feat/pred/rest ms':>31}"
+        f"{'features':>9} {'rest':>7} {'again':>7} {'table() ms':>11} "
+        f"{'in the call: feat/pred/rest ms':>31}"
         f"   (best of {args.repeat}, CPU time)"
     )
     for folder in args.models:
@@ -45,20 +48,22 @@ def main() -> None:
         ltd = ltd_run()
         twin.assess(ltd, track)  # one-off imports and set-up, paid once by an LTD code
         feature_matrix(ltd, track, twin.spec)
-        t_ltd, t_assess, t_feat, t_table, t_parts = [], [], [], [], []
+        t_ltd, t_assess, t_feat, t_table, t_parts, t_again = [], [], [], [], [], []
         for _ in range(args.repeat):
             c0 = time.process_time()
             ltd = ltd_run()
             c1 = time.process_time()
             verdict = twin.assess(ltd, track)
             c2 = time.process_time()
-            verdict.table()
-            c3 = time.process_time()
-            t_ltd.append(c1 - c0)
-            t_assess.append(c2 - c1)
-            t_table.append(c3 - c2)
             parts = twin.last_timings  # wall time of the parts of that same assess
             t_parts.append((parts["features_s"], parts["predict_s"], parts["limits_s"]))
+            twin.assess(ltd, track)  # again on the same run: all of it in cache
+            c3 = time.process_time()
+            verdict.table()
+            t_table.append(time.process_time() - c3)
+            t_again.append(c3 - c2)
+            t_ltd.append(c1 - c0)
+            t_assess.append(c2 - c1)
             # the features alone, right after another run (the same cold caches)
             ltd = ltd_run()
             c4 = time.process_time()
@@ -70,7 +75,8 @@ def main() -> None:
         print(
             f"{name:>18} {twin.engine:>7} {ltd_s * 1e3:8.1f} {tot * 1e3:10.3f} "
             f"{100 * tot / ltd_s:10.2f}% {100 * feat / ltd_s:8.2f}% "
-            f"{100 * max(tot - feat, 0.0) / ltd_s:6.2f}% {min(t_table) * 1e3:11.2f} {split:>31}"
+            f"{100 * max(tot - feat, 0.0) / ltd_s:6.2f}% {100 * min(t_again) / ltd_s:6.2f}% "
+            f"{min(t_table) * 1e3:11.2f} {split:>31}"
         )
     print(
         "LTD = the whole railtwin.ltd.simulate call, assess = DigitalTwin.assess on its result, "
