@@ -57,10 +57,41 @@ pub(crate) fn array2<'py, T: numpy::Element>(
 #[pyclass(name = "TwinKernel", module = "railtwin._core", frozen)]
 pub struct PyTwinKernel {
     model: IsoRbfSurrogate,
-    /// Processing settings of the features (the window and the curve come with each call).
-    processing: FeatureSettings,
-    /// How long the parts of the last `assess` took.
-    timings: CallTimings,
+    parts: TwinParts,
+}
+
+/// What both twin kernels keep beside their model: the processing settings of the features
+/// (the window and the curve come with each call) and how long the parts of the last `assess`
+/// took.
+#[derive(Debug)]
+pub(crate) struct TwinParts {
+    pub(crate) processing: FeatureSettings,
+    pub(crate) timings: CallTimings,
+}
+
+impl TwinParts {
+    /// From the kernels' constructor arguments of the same names.
+    pub(crate) fn new(
+        cutoff_hz: f64,
+        order: usize,
+        sliding_window_m: f64,
+        grid_step_m: f64,
+        settle_s: f64,
+        percentiles: (f64, f64),
+    ) -> Self {
+        Self {
+            processing: FeatureSettings {
+                cutoff_hz,
+                order,
+                sliding_window_m,
+                grid_step_m,
+                settle_s,
+                percentiles: [percentiles.0, percentiles.1],
+                ..FeatureSettings::en14363(0.0, 0.0, 0.0, 0.0)
+            },
+            timings: CallTimings::new(),
+        }
+    }
 }
 
 /// The wall time of the two compiled parts of the last `assess` call (on any thread: the
@@ -168,18 +199,16 @@ impl PyTwinKernel {
             ]);
             let model = IsoRbfSurrogate::new(transform, scaling, &train, l, &outputs)
                 .map_err(surrogate_error)?;
-            let processing = processing_of(
-                cutoff_hz,
-                order,
-                sliding_window_m,
-                grid_step_m,
-                settle_s,
-                percentiles,
-            );
             Ok(Self {
                 model,
-                processing,
-                timings: CallTimings::new(),
+                parts: TwinParts::new(
+                    cutoff_hz,
+                    order,
+                    sliding_window_m,
+                    grid_step_m,
+                    settle_s,
+                    percentiles,
+                ),
             })
         })
     }
@@ -210,24 +239,8 @@ impl PyTwinKernel {
         x: PyReadonlyArray2<'py, f64>,
     ) -> PyResult<Bound<'py, PyTuple>> {
         guard(|| {
-            let (raw, n, d) = rows2(&x);
-            if d != self.model.n_inputs() {
-                return Err(invalid_input(format!(
-                    "expected inputs of shape (n, {}), got ({n}, {d})",
-                    self.model.n_inputs()
-                )));
-            }
-            let p = self.run(py, &raw)?;
-            let (m, d) = (p.m, p.d_raw);
-            PyTuple::new(
-                py,
-                [
-                    array2(py, p.mean, n, m)?.into_any(),
-                    array2(py, p.std, n, m)?.into_any(),
-                    array2(py, p.outside, n, d)?.into_any(),
-                    p.distance.into_pyarray(py).into_any(),
-                ],
-            )
+            let raw = inputs_of(&x, self.model.n_inputs())?;
+            PyTuple::new(py, prediction_items(py, self.run(py, &raw)?)?)
         })
     }
 
@@ -255,18 +268,18 @@ impl PyTwinKernel {
         check: bool,
     ) -> PyResult<Bound<'py, PyTuple>> {
         guard(|| {
-            let call = AssessCall {
-                processing: &self.processing,
-                timings: &self.timings,
-                n_inputs: self.model.n_inputs(),
-                time: &time,
-                position: &position,
-                coupler_force: &coupler_force,
+            let geometry = Geometry {
                 window,
                 curve,
                 curve_row,
-                limits: &limits,
                 distance_threshold,
+            };
+            let call = AssessCall {
+                parts: &self.parts,
+                n_inputs: self.model.n_inputs(),
+                record: (&time, &position, &coupler_force),
+                geometry,
+                limits: &limits,
                 sample_rate_hz,
                 check,
             };
@@ -296,17 +309,11 @@ impl PyTwinKernel {
             // every Assessment of the plan shares, read-only)
             let limits: PyReadonlyArray1<'py, f64> = plan.limits.bind(py).readonly();
             let call = AssessCall {
-                processing: &self.processing,
-                timings: &self.timings,
+                parts: &self.parts,
                 n_inputs: self.model.n_inputs(),
-                time: &time,
-                position: &position,
-                coupler_force: &coupler_force,
-                window: plan.window,
-                curve: plan.curve,
-                curve_row: plan.curve_row,
+                record: (&time, &position, &coupler_force),
+                geometry: plan.geometry,
                 limits: &limits,
-                distance_threshold: plan.distance_threshold,
                 sample_rate_hz: None,
                 check,
             };
@@ -318,7 +325,7 @@ impl PyTwinKernel {
     /// (features, prediction and verdict) wall time of the last `assess`, s (NaN before one).
     #[getter]
     fn last_timings(&self) -> (f64, f64) {
-        self.timings.get()
+        self.parts.timings.get()
     }
 
     fn __repr__(&self) -> String {
@@ -332,21 +339,34 @@ impl PyTwinKernel {
     }
 }
 
-/// One `assess` call of either twin kernel: what comes from Python (the LTD record, the
-/// track's window, curve and curve row, the limits) and what the kernel holds (its feature
-/// settings, the model's input count, its timings).
-pub(crate) struct AssessCall<'a, 'py> {
-    pub(crate) processing: &'a FeatureSettings,
-    pub(crate) timings: &'a CallTimings,
-    pub(crate) n_inputs: usize,
-    pub(crate) time: &'a PyReadonlyArray1<'py, f64>,
-    pub(crate) position: &'a PyReadonlyArray2<'py, f64>,
-    pub(crate) coupler_force: &'a PyReadonlyArray2<'py, f64>,
+/// What a track fixes for `assess`: the assessment window of the vehicle centre (start, end),
+/// m; the full curve (start, length), m; the curve row (the 4 curve values of every wagon's
+/// inputs); and the training distance beyond which a wagon's inputs are extrapolated.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Geometry {
     pub(crate) window: (f64, f64),
     pub(crate) curve: (f64, f64),
     pub(crate) curve_row: [f64; 4],
-    pub(crate) limits: &'a PyReadonlyArray1<'py, f64>,
     pub(crate) distance_threshold: f64,
+}
+
+/// An LTD record as `assess` takes it: time (n_t,), position (n_t, n_v), coupler_force
+/// (n_t, n_v - 1).
+pub(crate) type LtdArrays<'a, 'py> = (
+    &'a PyReadonlyArray1<'py, f64>,
+    &'a PyReadonlyArray2<'py, f64>,
+    &'a PyReadonlyArray2<'py, f64>,
+);
+
+/// One `assess` call of either twin kernel: what comes from Python (the LTD record, the
+/// track's geometry, the limits) and what the kernel holds (its feature settings and timings,
+/// the model's input count).
+pub(crate) struct AssessCall<'a, 'py> {
+    pub(crate) parts: &'a TwinParts,
+    pub(crate) n_inputs: usize,
+    pub(crate) record: LtdArrays<'a, 'py>,
+    pub(crate) geometry: Geometry,
+    pub(crate) limits: &'a PyReadonlyArray1<'py, f64>,
     pub(crate) sample_rate_hz: Option<f64>,
     pub(crate) check: bool,
 }
@@ -381,13 +401,9 @@ impl<'py> AssessCall<'_, 'py> {
         let start = Instant::now();
         let (features, n) = twin_features(
             py,
-            self.processing,
-            self.time,
-            self.position,
-            self.coupler_force,
-            self.window,
-            self.curve,
-            self.curve_row,
+            &self.parts.processing,
+            self.record,
+            &self.geometry,
             self.sample_rate_hz,
             self.check,
         )?;
@@ -396,10 +412,12 @@ impl<'py> AssessCall<'_, 'py> {
         let lim = Limits {
             // (a numpy array read as a sequence would make a Python float of each value)
             limit: self.limits.as_array().to_vec(),
-            distance_threshold: self.distance_threshold,
+            distance_threshold: self.geometry.distance_threshold,
         };
         let v = p.verdict(&lim).map_err(surrogate_error)?;
-        self.timings.record(featured - start, featured.elapsed());
+        self.parts
+            .timings
+            .record(featured - start, featured.elapsed());
         let m = p.m;
         let items = [
             array2(py, features, n, 9)?.into_any(),
@@ -441,11 +459,8 @@ const ASSESS_FIELDS: [&str; 9] = [
 /// Immutable.
 #[pyclass(name = "AssessPlan", module = "railtwin._core", frozen)]
 pub struct PyAssessPlan {
-    window: (f64, f64),
-    curve: (f64, f64),
-    curve_row: [f64; 4],
+    geometry: Geometry,
     limits: Py<numpy::PyArray1<f64>>,
-    distance_threshold: f64,
     cls: Py<PyType>,
     fields: Py<PyDict>,
     /// Rows of the `vehicles` field: the wagons the plan is for.
@@ -473,11 +488,13 @@ impl PyAssessPlan {
         }
         let wagons = fields.as_any().get_item("vehicles")?.len()?;
         Ok(Self {
-            window,
-            curve,
-            curve_row,
+            geometry: Geometry {
+                window,
+                curve,
+                curve_row,
+                distance_threshold,
+            },
             limits: limits.unbind(),
-            distance_threshold,
             cls: assessment.unbind(),
             fields: fields.unbind(),
             wagons,
@@ -520,15 +537,17 @@ impl PyAssessPlan {
 pub(crate) fn twin_features(
     py: Python<'_>,
     processing: &FeatureSettings,
-    time: &PyReadonlyArray1<'_, f64>,
-    position: &PyReadonlyArray2<'_, f64>,
-    coupler_force: &PyReadonlyArray2<'_, f64>,
-    window: (f64, f64),
-    curve: (f64, f64),
-    curve_row: [f64; 4],
+    (time, position, coupler_force): LtdArrays<'_, '_>,
+    geometry: &Geometry,
     sample_rate_hz: Option<f64>,
     check: bool,
 ) -> PyResult<(Vec<f64>, usize)> {
+    let Geometry {
+        window,
+        curve,
+        curve_row,
+        ..
+    } = *geometry;
     let set = FeatureSettings {
         window_start_m: window.0,
         window_end_m: window.1,
@@ -553,6 +572,33 @@ pub(crate) fn twin_features(
         features.extend_from_slice(r);
     }
     Ok((features, n))
+}
+
+/// The raw inputs `x` (n, d) of `predict` as one row-major vector, d checked against the
+/// model's `n_inputs`.
+pub(crate) fn inputs_of(x: &PyReadonlyArray2<'_, f64>, n_inputs: usize) -> PyResult<Vec<f64>> {
+    let (raw, n, d) = rows2(x);
+    if d != n_inputs {
+        return Err(invalid_input(format!(
+            "expected inputs of shape (n, {n_inputs}), got ({n}, {d})"
+        )));
+    }
+    Ok(raw)
+}
+
+/// `predict`'s arrays of both twin kernels: mean (n, m), std (n, m), outside (n, d) bool,
+/// distance (n,).
+pub(crate) fn prediction_items<'py>(
+    py: Python<'py>,
+    p: Prediction,
+) -> PyResult<Vec<Bound<'py, PyAny>>> {
+    let (n, m, d) = (p.n, p.m, p.d_raw);
+    Ok(vec![
+        array2(py, p.mean, n, m)?.into_any(),
+        array2(py, p.std, n, m)?.into_any(),
+        array2(py, p.outside, n, d)?.into_any(),
+        p.distance.into_pyarray(py).into_any(),
+    ])
 }
 
 /// The inputs' training range and the standardisation from the constructor arguments of both
@@ -589,26 +635,6 @@ pub(crate) fn transform_of(
         (other, _) => Err(invalid_input(format!(
             "transform must be 'paper' or 'physics', got {other:?}"
         ))),
-    }
-}
-
-/// The feature processing settings of a model (the window and the curve come with each call).
-pub(crate) fn processing_of(
-    cutoff_hz: f64,
-    order: usize,
-    sliding_window_m: f64,
-    grid_step_m: f64,
-    settle_s: f64,
-    percentiles: (f64, f64),
-) -> FeatureSettings {
-    FeatureSettings {
-        cutoff_hz,
-        order,
-        sliding_window_m,
-        grid_step_m,
-        settle_s,
-        percentiles: [percentiles.0, percentiles.1],
-        ..FeatureSettings::en14363(0.0, 0.0, 0.0, 0.0)
     }
 }
 

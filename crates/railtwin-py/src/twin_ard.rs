@@ -6,16 +6,15 @@
 
 use std::cell::RefCell;
 
-use ltd_core::post::FeatureSettings;
-use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 use surrogate_core::{ArdOutput, ArdPrediction, ArdRbfSurrogate, ArdStdBasis, ArdWorkspace};
 
 use crate::error::{guard, invalid_input};
 use crate::twin::{
-    array2, processing_of, rows2, scaling_of, surrogate_error, transform_of, vec1, AssessCall,
-    CallTimings,
+    array2, inputs_of, prediction_items, rows2, scaling_of, surrogate_error, transform_of, vec1,
+    AssessCall, Geometry, TwinParts,
 };
 
 thread_local! {
@@ -28,9 +27,7 @@ thread_local! {
 #[pyclass(name = "ArdTwinKernel", module = "railtwin._core", frozen)]
 pub struct PyArdTwinKernel {
     model: ArdRbfSurrogate,
-    processing: FeatureSettings,
-    /// How long the parts of the last `assess` took.
-    timings: CallTimings,
+    parts: TwinParts,
 }
 
 /// The (n, m) needs-exact mask, or None when no entry needs the exact variance (the common
@@ -159,18 +156,16 @@ impl PyArdTwinKernel {
             ]);
             let model = ArdRbfSurrogate::new(transform, scaling, &train, l, &outputs, std_rtol)
                 .map_err(surrogate_error)?;
-            let processing = processing_of(
-                cutoff_hz,
-                order,
-                sliding_window_m,
-                grid_step_m,
-                settle_s,
-                percentiles,
-            );
             Ok(Self {
                 model,
-                processing,
-                timings: CallTimings::new(),
+                parts: TwinParts::new(
+                    cutoff_hz,
+                    order,
+                    sliding_window_m,
+                    grid_step_m,
+                    settle_s,
+                    percentiles,
+                ),
             })
         })
     }
@@ -208,27 +203,12 @@ impl PyArdTwinKernel {
         x: PyReadonlyArray2<'py, f64>,
     ) -> PyResult<Bound<'py, PyTuple>> {
         guard(|| {
-            let (raw, n, d) = rows2(&x);
-            if d != self.model.n_inputs() {
-                return Err(invalid_input(format!(
-                    "expected inputs of shape (n, {}), got ({n}, {d})",
-                    self.model.n_inputs()
-                )));
-            }
+            let raw = inputs_of(&x, self.model.n_inputs())?;
             let mut r = self.run(py, &raw)?;
             let exact = needs_exact_of(py, &mut r)?;
-            let p = r.prediction;
-            let (m, d) = (p.m, p.d_raw);
-            PyTuple::new(
-                py,
-                [
-                    array2(py, p.mean, n, m)?.into_any(),
-                    array2(py, p.std, n, m)?.into_any(),
-                    array2(py, p.outside, n, d)?.into_any(),
-                    p.distance.into_pyarray(py).into_any(),
-                    exact,
-                ],
-            )
+            let mut items = prediction_items(py, r.prediction)?;
+            items.push(exact);
+            PyTuple::new(py, items)
         })
     }
 
@@ -254,18 +234,18 @@ impl PyArdTwinKernel {
         check: bool,
     ) -> PyResult<Bound<'py, PyTuple>> {
         guard(|| {
-            let call = AssessCall {
-                processing: &self.processing,
-                timings: &self.timings,
-                n_inputs: self.model.n_inputs(),
-                time: &time,
-                position: &position,
-                coupler_force: &coupler_force,
+            let geometry = Geometry {
                 window,
                 curve,
                 curve_row,
-                limits: &limits,
                 distance_threshold,
+            };
+            let call = AssessCall {
+                parts: &self.parts,
+                n_inputs: self.model.n_inputs(),
+                record: (&time, &position, &coupler_force),
+                geometry,
+                limits: &limits,
                 sample_rate_hz,
                 check,
             };
@@ -280,7 +260,7 @@ impl PyArdTwinKernel {
     /// (features, prediction and verdict) wall time of the last `assess`, s (NaN before one).
     #[getter]
     fn last_timings(&self) -> (f64, f64) {
-        self.timings.get()
+        self.parts.timings.get()
     }
 
     fn __repr__(&self) -> String {
