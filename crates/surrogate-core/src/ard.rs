@@ -18,13 +18,14 @@
 //! L rows contiguous (31 KB at L = 496), all tiles of all outputs one after the other, and up
 //! to [`BLOCKS_PER_PASS`] blocks of points pass over a tile together while the next tile is
 //! pulled into the cache. As in the isotropic engine, points go in blocks of [`LANES`] with
-//! the points along the vector lanes: kernel values, dual sums, distances and the std product
-//! (the tile's columns broadcast, one accumulator vector per column) are all elementwise along
-//! the points, each sum over the training points in their order. No sum is split across lanes
-//! and no fused multiply-add is enabled, so every value has the same bits on every
-//! instruction set, in every block, lane and chunk (tested). (Vectorising the product along
-//! the basis columns instead would waste no padding lanes at 18 points, but LLVM leaves that
-//! form scalar: slower when measured.)
+//! the points along the vector lanes, a last block of at most 4 points narrowed to 2 or 4
+//! lanes (the twin's 18 wagons are 8 + 8 + 2): kernel values, dual sums, distances and the
+//! std product (the tile's columns broadcast, one accumulator vector per column) are all
+//! elementwise along the points, each sum over the training points in their order. No sum is
+//! split across lanes and no fused multiply-add is enabled, so every value has the same bits
+//! on every instruction set, in every block, lane, block width and chunk (tested).
+//! (Vectorising the product along the basis columns instead would waste no padding lanes,
+//! but LLVM leaves that form scalar: slower when measured.)
 //!
 //! Against the numpy chain: the kernel values here come from direct differences (numpy's
 //! from an expanded product), the sums run in another order; the means agree to rounding
@@ -360,6 +361,17 @@ impl ArdRbfSurrogate {
 
     /// [`Self::predict`] with the scratch buffers of `ws`.
     pub fn predict_in(&self, ws: &mut ArdWorkspace, raw: &[f64]) -> SurrogateResult<ArdPrediction> {
+        self.predict_at(None, ws, raw)
+    }
+
+    /// [`Self::predict_in`] with the code of instruction-set `level` (lowered to what the CPU
+    /// has; `None`: the dispatched one), so that the tests can compare the levels.
+    fn predict_at(
+        &self,
+        level: Option<u8>,
+        ws: &mut ArdWorkspace,
+        raw: &[f64],
+    ) -> SurrogateResult<ArdPrediction> {
         if !raw.len().is_multiple_of(self.d_raw) {
             return invalid(format!(
                 "inputs of {} values are not rows of {} inputs",
@@ -373,7 +385,7 @@ impl ArdRbfSurrogate {
             // the same bits in chunks (every value is computed within its own lane)
             let mut out: Option<ArdPrediction> = None;
             for chunk in raw.chunks(CHUNK_POINTS * self.d_raw) {
-                let part = self.predict_in(ws, chunk)?;
+                let part = self.predict_at(level, ws, chunk)?;
                 match out.as_mut() {
                     None => out = Some(part),
                     Some(o) => {
@@ -430,7 +442,10 @@ impl ArdRbfSurrogate {
             ws.products
                 .resize(max_tiles * COLS * n_blocks, [0.0; LANES]);
         }
-        dispatch::run(self, ws);
+        match level {
+            None => dispatch::run(self, ws),
+            Some(level) => dispatch::run_at(level, self, ws),
+        }
         let mut pred = Prediction {
             n,
             m,
@@ -509,21 +524,21 @@ const BLOCKS_PER_PASS: usize = 3;
 /// one cache line per 24 vector multiply-adds, waits on memory; the early loads measured
 /// ~0.4 ms less on that first call (~0.1 ms more when everything is cached).
 #[inline(always)]
-fn product_tile<const NB: usize>(
+fn product_tile<const NB: usize, const W: usize>(
     k: [&[[f64; LANES]]; NB],
     tile: &[[f64; COLS]],
     ahead: &[[f64; COLS]],
-) -> [[[f64; LANES]; COLS]; NB] {
+) -> [[[f64; W]; COLS]; NB] {
     let k = k.map(|kb| &kb[..tile.len()]); // one length: no bounds checks in the loop
     let ahead = &ahead[..tile.len()];
-    let mut acc = [[[0.0; LANES]; COLS]; NB];
+    let mut acc = [[[0.0; W]; COLS]; NB];
     let mut touch = 0.0;
     for (l, v) in tile.iter().enumerate() {
         touch += ahead[l][0];
         for (ab, kb) in acc.iter_mut().zip(&k) {
             let kv = &kb[l];
             for (a, &w) in ab.iter_mut().zip(v) {
-                for i in 0..LANES {
+                for i in 0..W {
                     a[i] += kv[i] * w;
                 }
             }
@@ -533,10 +548,10 @@ fn product_tile<const NB: usize>(
     acc
 }
 
-/// [`product_tile`] for blocks `first..first + NB`, written to the tile's columns of
-/// `products` ((columns, blocks) lane vectors).
+/// [`product_tile`] for blocks `first..first + NB` (their first `W` lanes), written to the
+/// tile's columns of `products` ((columns, blocks) lane vectors).
 #[inline(always)]
-fn product_blocks<const NB: usize>(
+fn product_blocks<const NB: usize, const W: usize>(
     k: &[[f64; LANES]],
     l: usize,
     first: usize,
@@ -548,11 +563,28 @@ fn product_blocks<const NB: usize>(
 ) {
     let kb: [&[[f64; LANES]]; NB] =
         std::array::from_fn(|b| &k[(first + b) * l..(first + b + 1) * l]);
-    let acc = product_tile::<NB>(kb, tile, ahead);
+    let acc = product_tile::<NB, W>(kb, tile, ahead);
     for (b, ab) in acc.iter().enumerate() {
         for (c, a) in ab.iter().enumerate() {
-            products[(c0 + c) * n_blocks + first + b] = *a;
+            products[(c0 + c) * n_blocks + first + b][..W].copy_from_slice(a);
         }
+    }
+}
+
+/// Lanes computed in block `b` of `n_blocks` for `n` points: all [`LANES`] but in a last block
+/// of at most 4 points, which is narrowed to 2 or 4 lanes so that it does not pay for 8 (the
+/// twin's 18 wagons are 8 + 8 + 2), as in the isotropic engine. Each lane is computed on its
+/// own, so a point's bits do not depend on the width of its block; the lanes past the width
+/// are neither computed nor read.
+#[inline(always)]
+fn block_width(b: usize, n_blocks: usize, n: usize) -> usize {
+    if b + 1 < n_blocks {
+        return LANES;
+    }
+    match n - b * LANES {
+        0..=2 => 2,
+        3..=4 => 4,
+        _ => LANES,
     }
 }
 
@@ -561,69 +593,25 @@ fn product_blocks<const NB: usize>(
 /// for the GP the std product and its reductions.
 #[inline(always)]
 fn run_body(s: &ArdRbfSurrogate, ws: &mut ArdWorkspace) {
-    let (d, l, m, n) = (s.d, s.l, s.m, ws.n);
+    let (m, n) = (s.m, ws.n);
     let n_blocks = n.div_ceil(LANES);
     for b in 0..n_blocks {
-        let z = &ws.z[b * d..(b + 1) * d];
-        let mut min_d2 = [f64::INFINITY; LANES];
-        for t in s.train.chunks_exact(d) {
-            let mut acc = [0.0; LANES];
-            for (&tf, zf) in t.iter().zip(z) {
-                for i in 0..LANES {
-                    let diff = zf[i] - tf;
-                    acc[i] += diff * diff;
-                }
-            }
-            for i in 0..LANES {
-                min_d2[i] = min_d2[i].min(acc[i]);
-            }
+        match block_width(b, n_blocks, n) {
+            2 => nearest_of_block::<2>(s, ws, b),
+            4 => nearest_of_block::<4>(s, ws, b),
+            _ => nearest_of_block::<LANES>(s, ws, b),
         }
-        ws.min_d2[b] = min_d2;
     }
     for j in 0..m {
-        let inv = &s.inv_length[j * d..(j + 1) * d];
-        let train = &s.train_scaled[j * l * d..(j + 1) * l * d];
-        let dual = &s.dual[j * l..(j + 1) * l];
-        let c = s.amplitude[j];
         // (taken out of the workspace while the blocks borrow it)
         let mut sum_sq = std::mem::take(&mut ws.sum_sq);
         sum_sq.clear();
         sum_sq.resize(n_blocks, [0.0; LANES]);
         for (b, sq_out) in sum_sq.iter_mut().enumerate() {
-            for ((zs, z), &ik) in ws.zs.iter_mut().zip(&ws.z[b * d..(b + 1) * d]).zip(inv) {
-                for i in 0..LANES {
-                    zs[i] = z[i] * ik;
-                }
-            }
-            let zs = &ws.zs[..d];
-            let k = &mut ws.k[b * l..(b + 1) * l];
-            for (kv, t) in k.iter_mut().zip(train.chunks_exact(d)) {
-                let mut acc = [0.0; LANES];
-                for (&tf, zf) in t.iter().zip(zs) {
-                    for i in 0..LANES {
-                        let diff = zf[i] - tf;
-                        acc[i] += diff * diff;
-                    }
-                }
-                for i in 0..LANES {
-                    kv[i] = c * exp_nonpositive(-0.5 * acc[i]);
-                }
-            }
-            let mut mean = [0.0; LANES];
-            for (kv, &a) in k.iter().zip(dual) {
-                for i in 0..LANES {
-                    mean[i] += kv[i] * a;
-                }
-            }
-            ws.mean[b * m + j] = mean;
-            if s.std.is_some() {
-                let mut sq = [0.0; LANES];
-                for kv in k.iter() {
-                    for i in 0..LANES {
-                        sq[i] += kv[i] * kv[i];
-                    }
-                }
-                *sq_out = sq;
+            match block_width(b, n_blocks, n) {
+                2 => output_of_block::<2>(s, ws, j, b, sq_out),
+                4 => output_of_block::<4>(s, ws, j, b, sq_out),
+                _ => output_of_block::<LANES>(s, ws, j, b, sq_out),
             }
         }
         if let Some(st) = &s.std {
@@ -633,12 +621,86 @@ fn run_body(s: &ArdRbfSurrogate, ws: &mut ArdWorkspace) {
     }
 }
 
+/// The squared distance of block `b`'s first `W` lanes to the nearest training point.
+#[inline(always)]
+fn nearest_of_block<const W: usize>(s: &ArdRbfSurrogate, ws: &mut ArdWorkspace, b: usize) {
+    let d = s.d;
+    let z = &ws.z[b * d..(b + 1) * d];
+    let mut min_d2 = [f64::INFINITY; W];
+    for t in s.train.chunks_exact(d) {
+        let mut acc = [0.0; W];
+        for (&tf, zf) in t.iter().zip(z) {
+            for i in 0..W {
+                let diff = zf[i] - tf;
+                acc[i] += diff * diff;
+            }
+        }
+        for i in 0..W {
+            min_d2[i] = min_d2[i].min(acc[i]);
+        }
+    }
+    ws.min_d2[b][..W].copy_from_slice(&min_d2);
+}
+
+/// Output `j` for block `b`'s first `W` lanes: the kernel values (into `ws.k`), the dual sum
+/// (into `ws.mean`) and, for the GP, |k*|^2 (into `sq_out`).
+#[inline(always)]
+fn output_of_block<const W: usize>(
+    s: &ArdRbfSurrogate,
+    ws: &mut ArdWorkspace,
+    j: usize,
+    b: usize,
+    sq_out: &mut [f64; LANES],
+) {
+    let (d, l, m) = (s.d, s.l, s.m);
+    let inv = &s.inv_length[j * d..(j + 1) * d];
+    let train = &s.train_scaled[j * l * d..(j + 1) * l * d];
+    let dual = &s.dual[j * l..(j + 1) * l];
+    let c = s.amplitude[j];
+    for ((zs, z), &ik) in ws.zs.iter_mut().zip(&ws.z[b * d..(b + 1) * d]).zip(inv) {
+        for i in 0..W {
+            zs[i] = z[i] * ik;
+        }
+    }
+    let zs = &ws.zs[..d];
+    let k = &mut ws.k[b * l..(b + 1) * l];
+    for (kv, t) in k.iter_mut().zip(train.chunks_exact(d)) {
+        let mut acc = [0.0; W];
+        for (&tf, zf) in t.iter().zip(zs) {
+            for i in 0..W {
+                let diff = zf[i] - tf;
+                acc[i] += diff * diff;
+            }
+        }
+        for i in 0..W {
+            kv[i] = c * exp_nonpositive(-0.5 * acc[i]);
+        }
+    }
+    let mut mean = [0.0; W];
+    for (kv, &a) in k.iter().zip(dual) {
+        for i in 0..W {
+            mean[i] += kv[i] * a;
+        }
+    }
+    ws.mean[b * m + j][..W].copy_from_slice(&mean);
+    if s.std.is_some() {
+        let mut sq = [0.0; W];
+        for kv in k.iter() {
+            for i in 0..W {
+                sq[i] += kv[i] * kv[i];
+            }
+        }
+        sq_out[..W].copy_from_slice(&sq);
+    }
+}
+
 /// The std of output `j` for every point from its kernel values (`ws.k`) and |k*|^2
 /// (`sum_sq`), by blocks: the basis product tile by tile (each tile read once for every
-/// [`BLOCKS_PER_PASS`] blocks: once per call at up to 24 points), then the reductions. A
-/// partial last block computes all its lanes (18 wagons: 24 lanes); running its few points
-/// along the tile's columns instead would save those lanes, but LLVM leaves that form scalar
-/// and it measured slower.
+/// [`BLOCKS_PER_PASS`] blocks: once per call at up to 24 points), then the reductions. A last
+/// block of at most 4 points runs narrowed ([`block_width`]: 2 or 4 lanes) in a pass of its
+/// own over each tile, which is then in cache (joining it to the full blocks' pass measured
+/// no faster); running its points along the tile's columns instead would save its lanes too,
+/// but LLVM leaves that form scalar and it measured slower.
 #[inline(always)]
 fn std_of_output(
     s: &ArdRbfSurrogate,
@@ -652,46 +714,92 @@ fn std_of_output(
     let tiles = &st.tiles[st.tile_start[j] * l..st.tile_start[j + 1] * l];
     let (k, products) = (&ws.k[..], &mut ws.products[..]);
     let total = st.tiles.len() / l;
+    let n = ws.n;
+    // the full blocks, then a narrowed last one on its own (see `block_width`)
+    let last_w = match n_blocks {
+        0 => LANES,
+        _ => block_width(n_blocks - 1, n_blocks, n),
+    };
+    let n_full = if last_w < LANES {
+        n_blocks - 1
+    } else {
+        n_blocks
+    };
     for (t, tile) in tiles.chunks_exact(l).enumerate() {
         let next = (st.tile_start[j] + t + 1).min(total - 1);
         let ahead = &st.tiles[next * l..(next + 1) * l];
+        let c0 = t * COLS;
         let mut first = 0;
-        while first < n_blocks {
-            let nb = (n_blocks - first).min(BLOCKS_PER_PASS);
-            let c0 = t * COLS;
+        while first < n_full {
+            let nb = (n_full - first).min(BLOCKS_PER_PASS);
             match nb {
-                3 => product_blocks::<3>(k, l, first, tile, ahead, c0, products, n_blocks),
-                2 => product_blocks::<2>(k, l, first, tile, ahead, c0, products, n_blocks),
-                _ => product_blocks::<1>(k, l, first, tile, ahead, c0, products, n_blocks),
+                3 => product_blocks::<3, LANES>(k, l, first, tile, ahead, c0, products, n_blocks),
+                2 => product_blocks::<2, LANES>(k, l, first, tile, ahead, c0, products, n_blocks),
+                _ => product_blocks::<1, LANES>(k, l, first, tile, ahead, c0, products, n_blocks),
             }
             first += nb;
+        }
+        if n_full < n_blocks {
+            match last_w {
+                2 => product_blocks::<1, 2>(k, l, n_full, tile, ahead, c0, products, n_blocks),
+                _ => product_blocks::<1, 4>(k, l, n_full, tile, ahead, c0, products, n_blocks),
+            }
         }
     }
     let w = &st.weight[st.weight_start[j]..st.weight_start[j + 1]];
     let (noise, c) = (st.noise[j], s.amplitude[j]);
     let (w_next, w_gap) = (st.weight_next[j], st.weight_gap[j]);
     for (b, sq) in sum_sq.iter().enumerate() {
-        let mut kept = [0.0; LANES];
-        let mut q = [0.0; LANES];
-        for (col, &wc) in w.iter().enumerate() {
-            let pv = &ws.products[col * n_blocks + b];
-            for i in 0..LANES {
-                let p2 = pv[i] * pv[i];
-                kept[i] += p2;
-                q[i] += p2 * wc;
-            }
+        let at = b * m + j;
+        let products = &ws.products[..];
+        let (std, bad) = (&mut ws.std[at], &mut ws.bad[at]);
+        let args = (products, n_blocks, b, w, sq, std, bad);
+        match block_width(b, n_blocks, n) {
+            2 => std_of_block::<2>(args, c + noise, noise, w_next, w_gap, st.rtol),
+            4 => std_of_block::<4>(args, c + noise, noise, w_next, w_gap, st.rtol),
+            _ => std_of_block::<LANES>(args, c + noise, noise, w_next, w_gap, st.rtol),
         }
-        let mut std = [0.0; LANES];
-        let mut bad = [false; LANES];
-        for i in 0..LANES {
-            let tail = (sq[i] - kept[i]).max(0.0);
-            let qi = q[i] + tail * w_next;
-            let var = c + noise - qi;
-            bad[i] = tail * w_gap > 2.0 * st.rtol * var.max(noise);
-            std[i] = var.max(0.0).sqrt();
+    }
+}
+
+/// (products, blocks, block, weights, |k*|^2, std out, needs-exact out) of [`std_of_block`].
+type StdArgs<'a> = (
+    &'a [[f64; LANES]],
+    usize,
+    usize,
+    &'a [f64],
+    &'a [f64; LANES],
+    &'a mut [f64; LANES],
+    &'a mut [bool; LANES],
+);
+
+/// The std and needs-exact flag of block `b`'s first `W` lanes from its basis products
+/// (see the module notes): `prior` = c + s.
+#[inline(always)]
+fn std_of_block<const W: usize>(
+    (products, n_blocks, b, w, sq, std_out, bad_out): StdArgs<'_>,
+    prior: f64,
+    noise: f64,
+    w_next: f64,
+    w_gap: f64,
+    rtol: f64,
+) {
+    let mut kept = [0.0; W];
+    let mut q = [0.0; W];
+    for (col, &wc) in w.iter().enumerate() {
+        let pv = &products[col * n_blocks + b];
+        for i in 0..W {
+            let p2 = pv[i] * pv[i];
+            kept[i] += p2;
+            q[i] += p2 * wc;
         }
-        ws.std[b * m + j] = std;
-        ws.bad[b * m + j] = bad;
+    }
+    for i in 0..W {
+        let tail = (sq[i] - kept[i]).max(0.0);
+        let qi = q[i] + tail * w_next;
+        let var = prior - qi;
+        bad_out[i] = tail * w_gap > 2.0 * rtol * var.max(noise);
+        std_out[i] = var.max(0.0).sqrt();
     }
 }
 
@@ -701,14 +809,21 @@ fn std_of_output(
 mod dispatch {
     use super::{run_body, ArdRbfSurrogate, ArdWorkspace};
 
+    /// [`run_body`] at the CPU's widest level (or the generic one under `RAILTWIN_NO_SIMD`).
+    pub(super) fn run(s: &ArdRbfSurrogate, ws: &mut ArdWorkspace) {
+        run_at(crate::dispatch::level(), s, ws)
+    }
+
+    /// [`run_body`] compiled for instruction-set `level`, lowered to what the CPU has (the
+    /// tests compare the levels).
     #[cfg(target_arch = "x86_64")]
     #[allow(unsafe_code)]
-    pub(super) fn run(s: &ArdRbfSurrogate, ws: &mut ArdWorkspace) {
-        use crate::dispatch::{level, supported, AVX2, AVX512};
+    pub(super) fn run_at(level: u8, s: &ArdRbfSurrogate, ws: &mut ArdWorkspace) {
+        use crate::dispatch::{supported, AVX2, AVX512};
         // SAFETY: each branch runs only where the CPU reports the features it was compiled for
-        // (`supported` asks the CPU; `level` never exceeds it).
+        // (`supported` asks the CPU; the level is lowered to it).
         unsafe {
-            match level().min(supported()) {
+            match level.min(supported()) {
                 AVX512 => run_avx512(s, ws),
                 AVX2 => run_avx2(s, ws),
                 _ => run_body(s, ws),
@@ -731,7 +846,7 @@ mod dispatch {
     }
 
     #[cfg(not(target_arch = "x86_64"))]
-    pub(super) fn run(s: &ArdRbfSurrogate, ws: &mut ArdWorkspace) {
+    pub(super) fn run_at(_level: u8, s: &ArdRbfSurrogate, ws: &mut ArdWorkspace) {
         run_body(s, ws)
     }
 }
@@ -1027,6 +1142,38 @@ mod tests {
             assert_eq!(a.mean[from * 5..to * 5], b.mean[..], "{from}..{to}");
             assert_eq!(a.std[from * 5..to * 5], b.std[..], "{from}..{to}");
             assert_eq!(all.needs_exact[from * 5..to * 5], part.needs_exact[..]);
+        }
+    }
+
+    #[test]
+    fn every_instruction_set_level_gives_the_same_bits() {
+        // the lanes of a block, full or narrowed (1-2 and 3-4 points in a last block), do the
+        // same operations on every level; on a CPU without AVX-512 (or AVX2) the higher
+        // levels run the next lower code, and the comparison holds trivially for them
+        use crate::dispatch::{AVX2, AVX512, GENERIC};
+        for with_std in [true, false] {
+            let (train, outputs, scaling) = model(physics(), 37, 5, with_std);
+            let s = ArdRbfSurrogate::new(physics(), scaling, &train, 37, &outputs, 1e-3).unwrap();
+            let mut ws = ArdWorkspace::default();
+            for n in [1, 2, 3, 4, 5, 8, 9, 12, 18, 26] {
+                let raw = inputs(n, 5);
+                let generic = s.predict_at(Some(GENERIC), &mut ws, &raw).unwrap();
+                for level in [AVX2, AVX512] {
+                    let p = s.predict_at(Some(level), &mut ws, &raw).unwrap();
+                    let bits = |p: &ArdPrediction| {
+                        let q = &p.prediction;
+                        (q.mean.iter().chain(&q.std).chain(&q.distance))
+                            .map(|v| v.to_bits())
+                            .collect::<Vec<_>>()
+                    };
+                    assert_eq!(
+                        bits(&p),
+                        bits(&generic),
+                        "std {with_std}, {n} points, {level}"
+                    );
+                    assert_eq!(p.needs_exact, generic.needs_exact);
+                }
+            }
         }
     }
 
