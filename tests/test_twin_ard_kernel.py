@@ -7,6 +7,7 @@ Matern GP stays on the numpy chain; bad inputs are refused."""
 from __future__ import annotations
 
 import copy
+import dataclasses
 
 import numpy as np
 import pandas as pd
@@ -194,6 +195,62 @@ def test_a_loose_bound_gets_the_exact_std(run, tmp_path_factory):
         np.testing.assert_allclose(fast.std[:, j], np.sqrt(var) * model.output_scale_[j], rtol=1e-6)
     # the exceedance probabilities follow the exact std
     np.testing.assert_allclose(fast.p_exceed, slow.p_exceed, rtol=1e-9, atol=1e-300)
+
+
+def _assert_same_assessment(made, built) -> None:
+    """Two assessments field for field and bit for bit."""
+    assert type(made) is type(built)
+    for f in dataclasses.fields(made):
+        a, b = getattr(made, f.name), getattr(built, f.name)
+        if isinstance(a, np.ndarray):
+            assert a.dtype == b.dtype and a.shape == b.shape, f.name
+            assert np.array_equal(a.view(np.uint8), b.view(np.uint8)), f.name
+        else:
+            assert a == b, f.name
+
+
+@pytest.mark.parametrize("method, rtol", [("gp", None), ("gp", 0.0), ("lssvm-ard", None)])
+def test_the_ard_kernels_own_assessment_is_the_one_of_its_arrays(
+    run, method, rtol, tmp_path_factory
+):
+    """ArdTwinKernel.assess_into makes the Assessment itself, the loose std bounds filled by
+    the plan's exact_std (all of them at a tolerance of 0): the same object, bit for bit, as
+    the one built in Python from ArdTwinKernel.assess's arrays and the exact std."""
+    ltd, feats = run
+    model = _model(method, "paper", feats, tmp_path_factory)
+    if rtol is not None:
+        model = copy.deepcopy(model)
+        model.std_rtol = rtol
+        model._finish()
+    twin = DigitalTwin(model)
+    assert twin.engine == "native" and twin._plans
+    made = twin.assess(ltd, TRACK)
+    twin._plans = False  # the tuple call and the dataclass built in Python
+    try:
+        built = twin.assess(ltd, TRACK)
+    finally:
+        twin._plans = True
+    _assert_same_assessment(made, built)
+    if rtol == 0.0:
+        *_, exact = twin._kernel.predict(made.features)
+        assert exact is not None and exact.any()  # the fill-in ran
+        # a plan without the fill-in is refused where a bound is loose, not silently kept
+        plan = twin._plan_of[4]
+        args = {
+            "window": twin._geometry(TRACK).window,
+            "curve": twin._geometry(TRACK).curve,
+            "curve_row": twin._geometry(TRACK).curve_row,
+            "limits": made.limits,
+            "distance_threshold": 1.0,
+            "assessment": type(made),
+            "fields": {f.name: None for f in dataclasses.fields(made)}
+            | {"vehicles": made.vehicles},
+        }
+        from railtwin._core import AssessPlan
+
+        with pytest.raises(InvalidInputError, match="no exact_std"):
+            twin._kernel.assess_into(AssessPlan(**args), ltd.time, ltd.position, ltd.coupler_force)
+        assert plan is twin._plan_of[4]
 
 
 def test_a_matern_gp_and_a_gp_without_bases_stay_on_the_numpy_chain(run):

@@ -1,6 +1,7 @@
 # Type stubs of the native module railtwin._core (checked with mypy.stubtest in tests).
 # Sections are kept apart so that each part of the binding edits only its own.
 
+from collections.abc import Callable
 from typing import Any, final, overload
 
 import numpy as np
@@ -482,9 +483,11 @@ class TwinKernel:
         check: bool = True,
     ) -> Any: ...
 
-# What TwinKernel.assess_into takes for a track and a train: assess's window, curve, curve
-# row, limits and distance threshold; the class to make (assessment) and all its fields in order (the 9 of
-# assess's arrays with placeholders, "vehicles" of the plan's wagons).
+# What TwinKernel.assess_into and ArdTwinKernel.assess_into take for a track and a train:
+# assess's window, curve, curve row, limits and distance threshold; the class to make
+# (assessment) and all its fields in order (the 9 of assess's arrays with placeholders,
+# "vehicles" of the plan's wagons); for the GP exact_std(assessment, needs_exact), which puts
+# the exact std in the assessment's arrays where the low-rank bound is loose.
 @final
 class AssessPlan:
     def __new__(
@@ -497,6 +500,7 @@ class AssessPlan:
         distance_threshold: float,
         assessment: type,
         fields: dict[str, Any],
+        exact_std: Callable[[Any, npt.NDArray[np.bool_]], None] | None = None,
     ) -> AssessPlan: ...
 
 # ---------------------------------------------------------------- twin_ard (twin_ard.rs)
@@ -571,3 +575,13 @@ class ArdTwinKernel:
         sample_rate_hz: float | None = None,
         check: bool = True,
     ) -> tuple[Any, ...]: ...
+    # TwinKernel.assess_into; the plan's exact_std fills the loose std bounds (a plan without
+    # one is refused where there are any)
+    def assess_into(
+        self,
+        plan: AssessPlan,
+        time: npt.NDArray[np.float64],
+        position: npt.NDArray[np.float64],
+        coupler_force: npt.NDArray[np.float64],
+        check: bool = True,
+    ) -> Any: ...

@@ -217,10 +217,11 @@ class DigitalTwin:
         self._axle_of: tuple[Any, float] | None = None
         # the wagon numbers 1..n of an assessment, read-only and shared, per n
         self._vehicles: dict[int, np.ndarray] = {}
-        # the last (track, consist, axle_load_n, wagons, TwinKernel plan): see _plan
+        # the last (track, consist, axle_load_n, wagons, the kernel's plan): see _plan
         self._plan_of: tuple[Any, Any, float | None, int, Any] | None = None
         self._kernel = _native_kernel(surrogate, self.spec) if self._identity_order else None
-        # whether the kernel makes the Assessment itself (TwinKernel.assess_into)
+        # whether the kernel makes the Assessment itself (TwinKernel.assess_into,
+        # ArdTwinKernel.assess_into; False only to compare with the tuple call in the tests)
         self._plans = hasattr(self._kernel, "assess_into")
 
     @property
@@ -453,9 +454,10 @@ class DigitalTwin:
         Right after an LTD run every cache is cold, and each Python or numpy call here costs
         microseconds (about 1 % of the run for a handful): so the LTD's own verified arrays go
         to the kernel as they are, the axle load, limits, geometry and wagon numbers are kept
-        from the last run, and the kernel returns the assessment's arrays ready; the
-        TwinKernel the :class:`Assessment` itself, from the run's :meth:`_plan` (the tuple's
-        unpacking and the dataclass's construction alone cost some 30 us)."""
+        from the last run, and the kernel returns the :class:`Assessment` itself, from the
+        run's :meth:`_plan` (the tuple's unpacking and the dataclass's construction alone cost
+        some 30 us); the ARD kernel calls back :meth:`_fill_exact_std` for its rare loose std
+        bounds."""
         t0 = time.perf_counter()
         verified = record_verified(ltd_result)
         if verified:  # the LTD's read-only float64 arrays, of the right shapes by construction
@@ -496,8 +498,9 @@ class DigitalTwin:
         position: np.ndarray,
         force: np.ndarray,
     ) -> Assessment:
-        """The compiled call that returns the assessment's arrays (the ArdTwinKernel's
-        ``assess``), and the :class:`Assessment` of them."""
+        """The compiled call that returns the assessment's arrays (either kernel's ``assess``),
+        and the :class:`Assessment` of them: what ``assess_into`` makes in one call (the tests
+        hold the two to the same object)."""
         geom = self._geometry(track)
         lim = self._limits(self._axle_load(ltd_result, axle_load_n), geom.curve_row[0])
         x, pred, std, util, p_exc, exceeded, in_range, dist, far, *exact = kernel.assess(
@@ -518,7 +521,7 @@ class DigitalTwin:
     def _plan(
         self, ltd_result: Any, track: Any, axle_load_n: float | None, position: np.ndarray
     ) -> Any:
-        """The :class:`railtwin._core.AssessPlan` of a run for ``TwinKernel.assess_into``: what
+        """The :class:`railtwin._core.AssessPlan` of a run for the kernel's ``assess_into``: what
         the track (window, curve, curve row) and the train (the axle load, so the limits; the
         wagon numbers) fix, and the :class:`Assessment`'s other fields. Kept for the last
         track, train and wagon count when they cannot change under it: the track is
@@ -549,10 +552,18 @@ class DigitalTwin:
             distance_threshold=self.distance_factor * self._spacing,
             assessment=Assessment,
             fields=fields,
+            exact_std=self._fill_exact_std if getattr(self._kernel, "has_std", False) else None,
         )
         if axle_load_n is not None or isinstance(consist, Consist):
             self._plan_of = (track, consist, axle_load_n, wagons, plan)
         return plan
+
+    def _fill_exact_std(self, out: Assessment, needs_exact: np.ndarray) -> None:
+        """:meth:`_exact_std` on the arrays of the kernel's own assessment ``out`` (fresh for
+        this run: filled in place before the twin returns it)."""
+        self._exact_std(
+            out.features, out.prediction, out.std, out.p_exceed, out.limits, needs_exact
+        )
 
     def _exact_std(
         self,

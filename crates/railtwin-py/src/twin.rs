@@ -452,15 +452,18 @@ const ASSESS_FIELDS: [&str; 9] = [
     "extrapolated",
 ];
 
-/// What `TwinKernel.assess_into` takes from the twin for a track and a train: `assess`'s
-/// window, curve, curve row, limits (m,) and distance threshold, and the assessment to make:
-/// its class `assessment` (a frozen dataclass) and `fields`, a dict of all its fields in their
-/// order (the 9 of `assess`'s arrays with any placeholder, `vehicles` of the plan's wagons).
-/// Immutable.
+/// What `TwinKernel.assess_into` (and `ArdTwinKernel.assess_into`) takes from the twin for a
+/// track and a train: `assess`'s window, curve, curve row, limits (m,) and distance threshold,
+/// and the assessment to make: its class `assessment` (a frozen dataclass) and `fields`, a
+/// dict of all its fields in their order (the 9 of `assess`'s arrays with any placeholder,
+/// `vehicles` of the plan's wagons); for the GP, `exact_std(assessment, needs_exact)`, which
+/// puts the exact std (and its exceedance probability) in the assessment's arrays where the
+/// low-rank bound is loose (`needs_exact` (n_w, m) bool). Immutable.
 #[pyclass(name = "AssessPlan", module = "railtwin._core", frozen)]
 pub struct PyAssessPlan {
-    geometry: Geometry,
-    limits: Py<numpy::PyArray1<f64>>,
+    pub(crate) geometry: Geometry,
+    pub(crate) limits: Py<numpy::PyArray1<f64>>,
+    pub(crate) exact_std: Option<Py<PyAny>>,
     cls: Py<PyType>,
     fields: Py<PyDict>,
     /// Rows of the `vehicles` field: the wagons the plan is for.
@@ -471,7 +474,7 @@ pub struct PyAssessPlan {
 impl PyAssessPlan {
     #[new]
     #[pyo3(signature = (*, window, curve, curve_row, limits, distance_threshold, assessment,
-        fields))]
+        fields, exact_std=None))]
     fn new(
         window: (f64, f64),
         curve: (f64, f64),
@@ -480,6 +483,7 @@ impl PyAssessPlan {
         distance_threshold: f64,
         assessment: Bound<'_, PyType>,
         fields: Bound<'_, PyDict>,
+        exact_std: Option<Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         for name in ASSESS_FIELDS.iter().chain(&["vehicles"]) {
             if !fields.contains(name)? {
@@ -495,6 +499,7 @@ impl PyAssessPlan {
                 distance_threshold,
             },
             limits: limits.unbind(),
+            exact_std: exact_std.map(Bound::unbind),
             cls: assessment.unbind(),
             fields: fields.unbind(),
             wagons,
@@ -506,7 +511,7 @@ impl PyAssessPlan {
     /// The plan's assessment with `items` (`assess`'s arrays): a new object of its class
     /// (`cls.__new__(cls)`: a frozen dataclass is set up through its instance dict, as
     /// `dataclasses` itself does) whose dict is the plan's fields, the items in their places.
-    fn assessment<'py>(
+    pub(crate) fn assessment<'py>(
         &self,
         py: Python<'py>,
         items: AssessArrays<'py>,

@@ -6,7 +6,7 @@
 
 use std::cell::RefCell;
 
-use numpy::{PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 use surrogate_core::{ArdOutput, ArdPrediction, ArdRbfSurrogate, ArdStdBasis, ArdWorkspace};
@@ -14,7 +14,7 @@ use surrogate_core::{ArdOutput, ArdPrediction, ArdRbfSurrogate, ArdStdBasis, Ard
 use crate::error::{guard, invalid_input};
 use crate::twin::{
     array2, inputs_of, prediction_items, rows2, scaling_of, surrogate_error, transform_of, vec1,
-    AssessCall, Geometry, TwinParts,
+    AssessCall, Geometry, PyAssessPlan, TwinParts,
 };
 
 thread_local! {
@@ -254,6 +254,51 @@ impl PyArdTwinKernel {
                 let exact = needs_exact_of(py, &mut r)?;
                 Ok((r.prediction, Some(exact)))
             })
+        })
+    }
+
+    /// `assess` with the arguments that a track and a train fix taken from `plan`, returning
+    /// the `railtwin.twin.Assessment` itself, as `TwinKernel.assess_into`; where the low-rank
+    /// std bound is loose, the plan's `exact_std(assessment, needs_exact)` then puts the exact
+    /// std in place (a plan without one is refused there: the bound is not the GP's std).
+    #[pyo3(signature = (plan, time, position, coupler_force, check=true))]
+    fn assess_into<'py>(
+        &self,
+        py: Python<'py>,
+        plan: &Bound<'py, PyAssessPlan>,
+        time: PyReadonlyArray1<'py, f64>,
+        position: PyReadonlyArray2<'py, f64>,
+        coupler_force: PyReadonlyArray2<'py, f64>,
+        check: bool,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        guard(|| {
+            let plan = plan.get();
+            let limits: PyReadonlyArray1<'py, f64> = plan.limits.bind(py).readonly();
+            let call = AssessCall {
+                parts: &self.parts,
+                n_inputs: self.model.n_inputs(),
+                record: (&time, &position, &coupler_force),
+                geometry: plan.geometry,
+                limits: &limits,
+                sample_rate_hz: None,
+                check,
+            };
+            let (items, exact) = call.arrays(py, |features| {
+                let mut r = self.run(py, features)?;
+                let exact = needs_exact_of(py, &mut r)?;
+                Ok((r.prediction, Some(exact)))
+            })?;
+            let out = plan.assessment(py, items)?;
+            if let Some(exact) = exact.filter(|e| !e.is_none()) {
+                let fill = plan.exact_std.as_ref().ok_or_else(|| {
+                    invalid_input(
+                        "the plan has no exact_std for the entries whose low-rank std bound \
+                         is loose",
+                    )
+                })?;
+                fill.bind(py).call1((&out, exact))?;
+            }
+            Ok(out)
         })
     }
 
