@@ -215,3 +215,35 @@ def test_one_pass_prediction_and_flags_equal_the_separate_calls(run, model_dir):
     np.testing.assert_array_equal(outside, model.out_of_range(x))
     np.testing.assert_allclose(dist, model.distance_to_training(x), rtol=1e-9, atol=1e-7)
     assert dist.max() > 0.5  # the rear wagons lie well outside the box: the check has teeth
+
+
+def _assess_in_worker(twin: DigitalTwin) -> np.ndarray:
+    """An LTD run and its assessment in another process (the track and the run are made
+    there: the twin is what travels)."""
+    track = railtwin.Track.single_curve(600.0, 0.10, 0.001, 200.0, 0.005)
+    ltd = railtwin.ltd.simulate(railtwin.Consist.paper_default(), track, 20.0)
+    return twin.assess(ltd, track).prediction
+
+
+def test_a_twin_travels_to_another_process(run, model_dir):
+    """A twin pickles (for a process pool or a Dask worker) without its compiled kernel and
+    what it kept from the last runs, and assesses there exactly as here."""
+    import concurrent.futures
+    import multiprocessing
+    import pickle
+
+    ltd, track, _ = run
+    twin = DigitalTwin.load(model_dir[0])
+    here = twin.assess(ltd, track)
+    copy = pickle.loads(pickle.dumps(twin))
+    assert copy.engine == twin.engine == "native"
+    assert copy._plan_of is None and copy._kernel is not twin._kernel
+    there = copy.assess(ltd, track)
+    for name in ("features", "prediction", "std", "p_exceed", "limits"):
+        a, b = getattr(here, name), getattr(there, name)
+        assert np.array_equal(a.view(np.uint8), b.view(np.uint8)), name  # the same bits
+    assert not there.limits.flags.writeable  # made anew, read-only as in this process
+    ctx = multiprocessing.get_context("fork")
+    with concurrent.futures.ProcessPoolExecutor(1, mp_context=ctx) as pool:
+        far = pool.submit(_assess_in_worker, twin).result(timeout=120)
+    np.testing.assert_array_equal(far, here.prediction)

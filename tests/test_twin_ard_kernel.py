@@ -253,6 +253,22 @@ def test_the_ard_kernels_own_assessment_is_the_one_of_its_arrays(
         assert plan is twin._plan_of[4]
 
 
+def test_a_gp_twin_travels_to_another_process(run, tmp_path_factory):
+    """A GP twin pickles without its kernel and plan (whose exact-std fill-in is a method of
+    the twin) and assesses in the copy as in the original, loose bounds filled alike."""
+    import pickle
+
+    ltd, feats = run
+    model = copy.deepcopy(_model("gp", "paper", feats, tmp_path_factory))
+    model.std_rtol = 0.0  # every unresolved tail filled with the exact std
+    model._finish()
+    twin = DigitalTwin(model)
+    here = twin.assess(ltd, TRACK)
+    other = pickle.loads(pickle.dumps(twin))
+    assert other._plan_of is None
+    _assert_same_assessment(other.assess(ltd, TRACK), here)
+
+
 def test_a_matern_gp_and_a_gp_without_bases_stay_on_the_numpy_chain(run):
     _, feats = run
     x, y = _data(feats, 40)

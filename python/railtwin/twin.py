@@ -150,6 +150,18 @@ class Assessment:
         return table
 
 
+#: What a :class:`DigitalTwin` keeps for its own process only (see ``__getstate__``).
+_PER_PROCESS = (
+    "_kernel",
+    "_plans",
+    "_plan_of",
+    "_geometry_of",
+    "_axle_of",
+    "_vehicles",
+    "_limits_cache",
+)
+
+
 class DigitalTwin:
     """Surrogate safety assessment of every wagon of an LTD run.
 
@@ -222,6 +234,27 @@ class DigitalTwin:
         self._kernel = _native_kernel(surrogate, self.spec) if self._identity_order else None
         # whether the kernel makes the Assessment itself (TwinKernel.assess_into,
         # ArdTwinKernel.assess_into; False only to compare with the tuple call in the tests)
+        self._plans = hasattr(self._kernel, "assess_into")
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The twin for another process (a process pool, a Dask worker): the model, its spec
+        and settings. The compiled kernel and what is kept from the last runs (tracks,
+        consists, plans, the shared read-only limits and wagon numbers) belong to this process
+        and are made anew there. Not a file format: a model is kept as its folder
+        (``MultiOutputSurrogate.save`` / :meth:`load`)."""
+        state = self.__dict__.copy()
+        for name in _PER_PROCESS:
+            state.pop(name, None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._limits_cache = {}
+        self._geometry_of = None
+        self._axle_of = None
+        self._vehicles = {}
+        self._plan_of = None
+        self._kernel = _native_kernel(self.surrogate, self.spec) if self._identity_order else None
         self._plans = hasattr(self._kernel, "assess_into")
 
     @property
