@@ -350,6 +350,27 @@ impl PyConsist {
         )
     }
 
+    /// Pickling (a process pool, a Dask worker): the consist as the TOML of all its fields
+    /// (`Consist._from_state`), not the consist-file schema: every value is kept exactly
+    /// (shortest round-trip decimals).
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let state = toml::to_string(&*self.inner)
+            .map_err(|e| invalid_input(format!("the consist cannot be written: {e}")))?;
+        let make = py.get_type::<PyConsist>().getattr("_from_state")?;
+        Ok((make, (state,)))
+    }
+
+    /// The consist of `__reduce__`'s state, checked as any consist.
+    #[staticmethod]
+    fn _from_state(state: &str) -> PyResult<Self> {
+        guard(|| {
+            let c: Consist = toml::from_str(state)
+                .map_err(|e| invalid_input(format!("malformed consist state: {e}")))?;
+            c.validate().map_err(ltd_error)?;
+            Ok(Self { inner: Arc::new(c) })
+        })
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "Consist(n_vehicles={}, total_mass={:.0} t, length={:.1} m)",

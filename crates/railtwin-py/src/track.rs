@@ -179,6 +179,16 @@ impl PyTrack {
         vectorise(py, s, |x| t.heading(x))
     }
 
+    /// Pickling (a process pool, a Dask worker): the track is made again there from its
+    /// sections, `Track.from_sections(track.sections())`, which gives the same line.
+    fn __reduce__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyAny>,))> {
+        let make = py.get_type::<PyTrack>().getattr("from_sections")?;
+        Ok((make, (self.sections(py)?,)))
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "Track(length={:.1} m, sections={})",
