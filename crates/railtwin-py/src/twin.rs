@@ -304,21 +304,16 @@ impl PyTwinKernel {
         check: bool,
     ) -> PyResult<Bound<'py, PyAny>> {
         guard(|| {
-            let plan = plan.get();
-            // read per call, as `assess` reads its argument (the twin's kept limits, which
-            // every Assessment of the plan shares, read-only)
-            let limits: PyReadonlyArray1<'py, f64> = plan.limits.bind(py).readonly();
-            let call = AssessCall {
-                parts: &self.parts,
-                n_inputs: self.model.n_inputs(),
-                record: (&time, &position, &coupler_force),
-                geometry: plan.geometry,
-                limits: &limits,
-                sample_rate_hz: None,
+            let record = (&time, &position, &coupler_force);
+            let (out, _) = plan.get().assess(
+                py,
+                &self.parts,
+                self.model.n_inputs(),
+                record,
                 check,
-            };
-            let (items, _) = call.arrays(py, |features| Ok((self.run(py, features)?, None)))?;
-            plan.assessment(py, items)
+                |features| Ok((self.run(py, features)?, None)),
+            )?;
+            Ok(out)
         })
     }
 
@@ -461,8 +456,8 @@ const ASSESS_FIELDS: [&str; 9] = [
 /// low-rank bound is loose (`needs_exact` (n_w, m) bool). Immutable.
 #[pyclass(name = "AssessPlan", module = "railtwin._core", frozen)]
 pub struct PyAssessPlan {
-    pub(crate) geometry: Geometry,
-    pub(crate) limits: Py<numpy::PyArray1<f64>>,
+    geometry: Geometry,
+    limits: Py<numpy::PyArray1<f64>>,
     pub(crate) exact_std: Option<Py<PyAny>>,
     cls: Py<PyType>,
     fields: Py<PyDict>,
@@ -508,10 +503,38 @@ impl PyAssessPlan {
 }
 
 impl PyAssessPlan {
+    /// `assess_into` of either kernel (its feature settings and timings `parts`, its model's
+    /// input count and `predict`, as [`AssessCall::arrays`] takes it) on `record` with the
+    /// plan's geometry and limits: the plan's assessment, and `predict`'s extra object.
+    pub(crate) fn assess<'py>(
+        &self,
+        py: Python<'py>,
+        parts: &TwinParts,
+        n_inputs: usize,
+        record: LtdArrays<'_, 'py>,
+        check: bool,
+        predict: impl FnOnce(&[f64]) -> PyResult<(Prediction, Option<Bound<'py, PyAny>>)>,
+    ) -> PyResult<(Bound<'py, PyAny>, Option<Bound<'py, PyAny>>)> {
+        // read per call, as `assess` reads its argument (the twin's kept limits, which every
+        // Assessment of the plan shares, read-only)
+        let limits: PyReadonlyArray1<'py, f64> = self.limits.bind(py).readonly();
+        let call = AssessCall {
+            parts,
+            n_inputs,
+            record,
+            geometry: self.geometry,
+            limits: &limits,
+            sample_rate_hz: None,
+            check,
+        };
+        let (items, extra) = call.arrays(py, predict)?;
+        Ok((self.assessment(py, items)?, extra))
+    }
+
     /// The plan's assessment with `items` (`assess`'s arrays): a new object of its class
     /// (`cls.__new__(cls)`: a frozen dataclass is set up through its instance dict, as
     /// `dataclasses` itself does) whose dict is the plan's fields, the items in their places.
-    pub(crate) fn assessment<'py>(
+    fn assessment<'py>(
         &self,
         py: Python<'py>,
         items: AssessArrays<'py>,

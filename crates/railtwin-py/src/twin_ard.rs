@@ -6,7 +6,7 @@
 
 use std::cell::RefCell;
 
-use numpy::{PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 use surrogate_core::{ArdOutput, ArdPrediction, ArdRbfSurrogate, ArdStdBasis, ArdWorkspace};
@@ -273,22 +273,19 @@ impl PyArdTwinKernel {
     ) -> PyResult<Bound<'py, PyAny>> {
         guard(|| {
             let plan = plan.get();
-            let limits: PyReadonlyArray1<'py, f64> = plan.limits.bind(py).readonly();
-            let call = AssessCall {
-                parts: &self.parts,
-                n_inputs: self.model.n_inputs(),
-                record: (&time, &position, &coupler_force),
-                geometry: plan.geometry,
-                limits: &limits,
-                sample_rate_hz: None,
+            let record = (&time, &position, &coupler_force);
+            let (out, exact) = plan.assess(
+                py,
+                &self.parts,
+                self.model.n_inputs(),
+                record,
                 check,
-            };
-            let (items, exact) = call.arrays(py, |features| {
-                let mut r = self.run(py, features)?;
-                let exact = needs_exact_of(py, &mut r)?;
-                Ok((r.prediction, Some(exact)))
-            })?;
-            let out = plan.assessment(py, items)?;
+                |features| {
+                    let mut r = self.run(py, features)?;
+                    let exact = needs_exact_of(py, &mut r)?;
+                    Ok((r.prediction, Some(exact)))
+                },
+            )?;
             if let Some(exact) = exact.filter(|e| !e.is_none()) {
                 let fill = plan.exact_std.as_ref().ok_or_else(|| {
                     invalid_input(
