@@ -223,6 +223,11 @@ class DigitalTwin:
                         "settings you want"
                     )
         self.last_timings: dict[str, float] = {}
+        self._start_in_process()
+
+    def _start_in_process(self) -> None:
+        """What the twin keeps for its own process only (:data:`_PER_PROCESS`): the compiled
+        kernel and, empty until the first runs, what it keeps from the last ones."""
         self._limits_cache: dict[tuple[float, float], np.ndarray] = {}
         self._geometry_of: tuple[Any, _Geometry] | None = None
         # the last consist (frozen, so its identity fixes its masses) and its axle load, N
@@ -231,7 +236,7 @@ class DigitalTwin:
         self._vehicles: dict[int, np.ndarray] = {}
         # the last (track, consist, axle_load_n, wagons, the kernel's plan): see _plan
         self._plan_of: tuple[Any, Any, float | None, int, Any] | None = None
-        self._kernel = _native_kernel(surrogate, self.spec) if self._identity_order else None
+        self._kernel = _native_kernel(self.surrogate, self.spec) if self._identity_order else None
         # whether the kernel makes the Assessment itself (TwinKernel.assess_into,
         # ArdTwinKernel.assess_into; False only to compare with the tuple call in the tests)
         self._plans = hasattr(self._kernel, "assess_into")
@@ -249,13 +254,7 @@ class DigitalTwin:
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        self._limits_cache = {}
-        self._geometry_of = None
-        self._axle_of = None
-        self._vehicles = {}
-        self._plan_of = None
-        self._kernel = _native_kernel(self.surrogate, self.spec) if self._identity_order else None
-        self._plans = hasattr(self._kernel, "assess_into")
+        self._start_in_process()
 
     @property
     def engine(self) -> str:
