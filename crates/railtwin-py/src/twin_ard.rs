@@ -1,8 +1,9 @@
 //! Python face of `surrogate_core::ArdRbfSurrogate`: `ArdTwinKernel`, a fitted ARD-RBF
 //! surrogate (the GP with its predictive std, or the LS-SVM-ARD) handed over once, then
-//! evaluated in one call per LTD run (`assess`, as `TwinKernel.assess`) or on given inputs
-//! (`predict`). The entries whose low-rank std bound is too loose come back flagged, for
-//! Python to fill with the exact variance (`ARDPredictor`'s Cholesky factors live there).
+//! evaluated in one call per LTD run (`assess` and `assess_into`, as `TwinKernel`'s) or on
+//! given inputs (`predict`). The entries whose low-rank std bound is too loose come back
+//! flagged, for Python to fill with the exact variance (`ARDPredictor`'s Cholesky factors live
+//! there): by the caller after `assess`, by the plan's `exact_std` within `assess_into`.
 
 use std::cell::RefCell;
 
