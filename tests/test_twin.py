@@ -217,12 +217,11 @@ def test_one_pass_prediction_and_flags_equal_the_separate_calls(run, model_dir):
     assert dist.max() > 0.5  # the rear wagons lie well outside the box: the check has teeth
 
 
-def _assess_in_worker(twin: DigitalTwin) -> np.ndarray:
-    """An LTD run and its assessment in another process (the track and the run are made
-    there: the twin is what travels)."""
-    track = railtwin.Track.single_curve(600.0, 0.10, 0.001, 200.0, 0.005)
+def _assess_in_worker(twin: DigitalTwin, track):
+    """An LTD run on `track` and its assessment in another process (the twin and the track
+    travel there, the assessment back)."""
     ltd = railtwin.ltd.simulate(railtwin.Consist.paper_default(), track, 20.0)
-    return twin.assess(ltd, track).prediction
+    return twin.assess(ltd, track)
 
 
 def test_a_twin_travels_to_another_process(run, model_dir):
@@ -245,5 +244,8 @@ def test_a_twin_travels_to_another_process(run, model_dir):
     assert not there.limits.flags.writeable  # made anew, read-only as in this process
     ctx = multiprocessing.get_context("fork")
     with concurrent.futures.ProcessPoolExecutor(1, mp_context=ctx) as pool:
-        far = pool.submit(_assess_in_worker, twin).result(timeout=120)
-    np.testing.assert_array_equal(far, here.prediction)
+        far = pool.submit(_assess_in_worker, twin, track).result(timeout=120)
+    for name in ("features", "prediction", "std", "p_exceed", "exceeded", "extrapolated"):
+        a, b = getattr(here, name), getattr(far, name)
+        assert np.array_equal(a.view(np.uint8), b.view(np.uint8)), name
+    pd.testing.assert_frame_equal(far.table(), here.table())
