@@ -34,7 +34,8 @@
 //! noise floor agrees to ~1e-7 relative, both engines as close to a long-double evaluation.
 
 use crate::{
-    all_finite, exp_nonpositive, invalid, Prediction, Scaling, SurrogateResult, Transform, LANES,
+    all_finite, block_lanes, exp_nonpositive, invalid, Prediction, Scaling, SurrogateResult,
+    Transform, LANES,
 };
 
 /// Points per evaluation: bounds the kernel buffer ((points, L) values, 4 MB at L = 496).
@@ -571,20 +572,15 @@ fn product_blocks<const NB: usize, const W: usize>(
     }
 }
 
-/// Lanes computed in block `b` of `n_blocks` for `n` points: all [`LANES`] but in a last block
-/// of at most 4 points, which is narrowed to 2 or 4 lanes so that it does not pay for 8 (the
-/// twin's 18 wagons are 8 + 8 + 2), as in the isotropic engine. Each lane is computed on its
-/// own, so a point's bits do not depend on the width of its block; the lanes past the width
-/// are neither computed nor read.
+/// Lanes computed in block `b` of `n_blocks` for `n` points: all [`LANES`], the last block
+/// narrowed as in the isotropic engine ([`block_lanes`]); the lanes past the width are neither
+/// computed nor read.
 #[inline(always)]
 fn block_width(b: usize, n_blocks: usize, n: usize) -> usize {
     if b + 1 < n_blocks {
-        return LANES;
-    }
-    match n - b * LANES {
-        0..=2 => 2,
-        3..=4 => 4,
-        _ => LANES,
+        LANES
+    } else {
+        block_lanes(n - b * LANES)
     }
 }
 

@@ -467,7 +467,7 @@ const LANES: usize = 8;
 /// to 2 or 4 lanes when that holds its points, so that it does not pay for 8 (the twin's 18
 /// wagons are 8 + 8 + 2). Each lane is computed on its own, so a point's bits do not depend on
 /// the width of its block.
-fn block_lanes(points: usize) -> usize {
+pub(crate) fn block_lanes(points: usize) -> usize {
     match points {
         0..=2 => 2,
         3..=4 => 4,
